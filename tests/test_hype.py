@@ -111,26 +111,34 @@ def test_factored_kernel_agrees_with_the_flat_tables():
         assert np.allclose(rt[0], rf[0]) and np.allclose(rt[1], rf[1]) and np.array_equal(rt[2], rf[2])
 
 
-def test_incremental_proposal_equals_a_rebuild_after_evictions():
+@pytest.mark.parametrize("kind", ["flat", "factored"])
+def test_incremental_proposal_equals_a_rebuild_after_evictions(kind):
+    """Both bookkeepings (per state for the flat kernel, per sample for the factored one)."""
     model = random_model(40, 3, 3, seed=8, horizon=5)
     flat = Problem(model).flat
-    kernel = FlatKernel(flat)
+    table = FlatKernel(flat)
+    kernel = table if kind == "flat" else FactoredKernel(model)
     lv = _filled_level(kernel, flat, 4, np.zeros(flat.n_states), 25, seed=5, decay=0.015)
     rng = np.random.default_rng(9)
-    sample, _ = kernel.sampler_for(rng)
-    for e in range(60):  # wrap the ring of 25 more than twice
+    sample, _ = table.sampler_for(rng)
+    as_state = (lambda i: i) if kind == "flat" else (lambda i: flat.states[i])
+    for e in range(60):  # wrap the ring of 25 more than twice, the last 10 additions evicting
         s = int(rng.integers(flat.n_states))
-        a = int(rng.choice(kernel.info(s).actions))
-        lv.add(s, a, sample(s, a), float(e), 100 + e)
+        if table.info(s).terminal:
+            continue
+        a = int(rng.choice(table.info(s).actions))
+        lv.add(as_state(s), a, as_state(sample(s, a)), float(e), 100 + e)
     colsum, u, M = lv.colsum[:25].copy(), lv.u.copy(), lv.M.copy()
-    table = lv.weights.table.copy()
+    probe = [int(x) for x in rng.choice(flat.n_states, 12, replace=False) if not table.info(int(x)).terminal]
+    before = [q_values(kernel, lv, as_state(s), kernel.info(as_state(s)), 0.9, 50.0) for s in probe]
     lv.rebuild()
     lv = lv.store.level(4)
-    assert np.allclose(M, lv.M)  # rows, copied columns and computed columns all as from scratch
+    assert np.allclose(M, lv.M)  # the mixture's matrix as from scratch
     # weights matter up to a common factor (it cancels in the estimate)
     assert np.allclose(colsum, lv.colsum[:25]) and np.allclose(u / u.sum(), lv.u / lv.u.sum())
-    scale = lv.u.sum() / u.sum()
-    assert np.allclose(table[:2] * scale, lv.weights.table[:2]) and np.array_equal(table[2], lv.weights.table[2])
+    for s, (q_r, q_f, sup) in zip(probe, before):
+        r_r, r_f, r_sup = q_values(kernel, lv, as_state(s), kernel.info(as_state(s)), 0.9, 50.0)
+        assert np.allclose(q_r, r_r) and np.allclose(q_f, r_f) and np.array_equal(sup, r_sup)
     assert sorted(lv.episode[lv.ordered()].tolist()) == lv.episode[lv.ordered()].tolist()
 
 

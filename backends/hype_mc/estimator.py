@@ -48,24 +48,38 @@ def q_values(kernel, level: Level | None, s, info: StateInfo, gamma: float, opti
     if level.size == 0:
         q = info.rewards + gamma * optimistic
         return q, q, np.zeros(info.actions.size, dtype=bool)
-    den, num, cov, pre = kernel.weighted_sums(s, info, level.weights)
+    return estimate(kernel, level.weights, s, info, gamma, optimistic)
+
+
+def estimate(kernel, weights, s, info: StateInfo, gamma: float, optimistic: float):
+    """:func:`q_values` on a non-empty level, given the kernel's view of its weights."""
+    den, num, cov, pre = kernel.weighted_sums(s, info, weights)
     has = den > 0
-    # mean where supported, the bound where not, in one call
-    renorm = np.divide(num, den, out=np.full(den.shape, float(optimistic)), where=has)
+    # the mean where supported, the bound where not
+    renorm = np.where(has, num / np.where(has, den, 1.0), optimistic)
     r = info.rewards
     if pre is None:  # every successor estimated from the samples (HYPE)
         c = np.minimum(cov, 1.0)
         filled = optimistic + c * (renorm - optimistic)
         return r + gamma * renorm, r + gamma * filled, has
     # terminal successors exact (their value tv), the rest (mass live) estimated
-    live, inv_live, done, tv = pre
-    c = np.minimum(cov * inv_live, 1.0)
-    base = r + gamma * tv
-    gl = gamma * live
+    base, gl, inv_live, done = _discounted(info, pre, gamma)
     filled = renorm - optimistic
-    filled *= c
+    filled *= np.minimum(cov * inv_live, 1.0)
     filled += optimistic
-    return base + gl * renorm, base + gl * filled, has | done
+    filled *= gl
+    filled += base
+    return base + gl * renorm, filled, has | done
+
+
+def _discounted(info: StateInfo, pre, gamma: float):
+    """(R + gamma * terminal value, gamma * live mass, 1 / live, nothing live) of a state, cached for gamma."""
+    got = info.cache
+    if got is None or got[0] != gamma:
+        live, inv_live, done, tv = pre
+        got = (gamma, info.rewards + gamma * tv, gamma * live, inv_live, done)
+        info.cache = got
+    return got[1:]
 
 
 @dataclass(frozen=True)

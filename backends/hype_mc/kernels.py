@@ -6,8 +6,9 @@ s' ~ p(.|s,a), and likelihoods p(s'|s,a) vectorised over many triples.
 
 * :class:`FlatKernel` works on the enumerated flat model: states are ids,
   likelihoods are lookups in its CSR transition table (one ``searchsorted``
-  over the table's sorted (row, column) keys for any batch of triples), and
-  the weighted sums the estimator needs at a state are one slice of a
+  over the table's sorted (row, column) keys for any batch of triples), the
+  store keeps its proposal per state id (:class:`_FlatSums`), and the
+  weighted sums the estimator needs at a state are one slice of a
   state-major copy of that table against per-depth dense weight vectors.
 * :class:`FactoredKernel` never enumerates: states are rows of value indices,
   likelihoods come from :meth:`FactoredSampler.likelihood` (the product over
@@ -38,7 +39,7 @@ _RANDOM_BLOCK = 4096
 class StateInfo:
     """What a kernel knows about one state; arrays are over applicable actions."""
 
-    __slots__ = ("terminal", "terminal_reward", "actions", "rewards", "action_list", "reward_list")
+    __slots__ = ("terminal", "terminal_reward", "actions", "rewards", "action_list", "reward_list", "cache")
 
     def __init__(self, terminal: bool, terminal_reward: float, actions: np.ndarray, rewards: np.ndarray):
         self.terminal = terminal
@@ -47,6 +48,7 @@ class StateInfo:
         self.rewards = rewards  # R(s, a) for those actions
         self.action_list = [int(a) for a in actions]  # the same as Python lists, for the loop
         self.reward_list = [float(r) for r in rewards]
+        self.cache = None  # the estimator's per-state terms (see estimator._discounted)
 
 
 class _Uniforms:
@@ -100,12 +102,6 @@ class FlatKernel:
         csum = np.cumsum(data)
         before = np.concatenate(([0.0], csum))[indptr[:-1]]
         self._cdf = csum - np.repeat(before, np.diff(indptr))
-        # column-major copy: who reaches a state, for the store's new columns
-        C = P.tocsc()
-        C.sort_indices()
-        self._cptr = C.indptr.astype(np.int64)
-        self._crows = C.indices.astype(np.int64)
-        self._cdata = C.data.astype(np.float64)
         # sorted (row, column) keys: any p(s'|s,a) is one searchsorted away
         rows = np.repeat(np.arange(A * n, dtype=np.int64), np.diff(indptr))
         self._keys = rows * n + cols
@@ -184,26 +180,14 @@ class FlatKernel:
         pos = np.minimum(np.searchsorted(keys, q), keys.size - 1)
         return np.where(keys[pos] == q, self._data[pos], 0.0)
 
-    def rows(self, src, act, ring_dst, valid):
-        """p(ring_dst[t, j] | src[t], act[t]): (T, L), zero where ``valid`` is false.
-
-        Each new pair's row is one CSR row; all T of them are gathered into one
-        short sorted key array, so the queries never search the whole table.
-        """
-        t_ids = np.arange(src.shape[0], dtype=np.int64)
-        out = _gather_lookup(self._indptr, self._cols, self._data, act * self.n_states + src, t_ids,
-                             self.n_states, ring_dst)
-        out[~valid] = 0.0
-        return out
-
-    def columns(self, dst, ring_src, ring_act, valid):
-        """p(dst[t] | ring_src[t, j], ring_act[t, j]): (T, L), from one CSC column per t."""
-        n = self.n_states
-        t_ids = np.arange(dst.shape[0], dtype=np.int64)
-        out = _gather_lookup(self._cptr, self._crows, self._cdata, dst, t_ids, self.n_actions * n,
-                             ring_act * n + ring_src)
-        out[~valid] = 0.0
-        return out
+    def successors(self, lines):
+        """The CSR entries of rows ``lines`` (a * n + s), concatenated: (which line, state, probability)."""
+        lo = self._indptr[lines]
+        lengths = self._indptr[lines + 1] - lo
+        total = int(lengths.sum())
+        rep = np.repeat(np.arange(lines.size), lengths)
+        pos = np.arange(total) + np.repeat(lo - (np.cumsum(lengths) - lengths), lengths)
+        return rep, self._cols[pos], self._data[pos]
 
     def likelihood_matrix(self, s, dst, actions=None) -> np.ndarray:
         """(A, K): p(dst_k | s, a) for every action a (or only ``actions``)."""
@@ -215,8 +199,8 @@ class FlatKernel:
     # --- the estimator's sums ---------------------------------------------------
 
     def new_weights(self, levels: int, capacity: int):
-        """Per-depth dense weight vectors (sum of u_i and u_i V_i per next state)."""
-        return _DenseWeights(levels, capacity, self.n_states)
+        """Per depth and state id: the store's mixture and sums, and the estimator's weights."""
+        return _FlatSums(self, levels)
 
     def _segments(self, s: int, info: StateInfo):
         """The state-major slice of s cut at its applicable actions' rows (cached)."""
@@ -236,7 +220,7 @@ class FlatKernel:
                 pre = (live, 1.0 / np.maximum(live, 1e-12), live <= 1e-12, tv)
             else:
                 p, pre = self._sp[lo:hi], None
-            got = (cols, p, starts, pre)
+            got = (cols, p[:, None], starts, pre)
             self._seg[s] = got
         return got
 
@@ -250,8 +234,8 @@ class FlatKernel:
         then stay out of the first three sums.
         """
         cols, p, starts, pre = self._segments(s, info)
-        sums = np.add.reduceat(weights.table[:, cols] * p, starts, axis=1)
-        return sums[0], sums[1], sums[2], pre
+        sums = np.add.reduceat(weights.table[cols] * p, starts, axis=0)
+        return sums[:, 0], sums[:, 1], sums[:, 2], pre
 
     def terminal_split(self, s: int):
         """(mass, expected reward) of the terminal successors of s, per action."""
@@ -265,56 +249,93 @@ class FlatKernel:
         return self._terminal[np.asarray(states, np.int64)]
 
 
-def _gather_lookup(ptr, idx, data, lines, t_ids, width, queries):
-    """values of lines[t] (CSR/CSC slices) at ``queries[t, j]``: (T, L), 0 where absent."""
-    lo, hi = ptr[lines], ptr[lines + 1]
-    lengths = hi - lo
-    total = int(lengths.sum())
-    T, L = queries.shape
-    if total == 0:
-        return np.zeros((T, L))
-    starts = np.repeat(lo - np.cumsum(lengths) + lengths, lengths)
-    pos = starts + np.arange(total)
-    keys = np.repeat(t_ids, lengths) * width + idx[pos]  # sorted: t, then index within the line
-    vals = data[pos]
-    q = (t_ids[:, None] * width + queries).ravel()
-    at = np.minimum(np.searchsorted(keys, q), total - 1)
-    return np.where(keys[at] == q, vals[at], 0.0).reshape(T, L)
+class _FlatSums:
+    """The flat kernel's per-state bookkeeping of a store (see :mod:`.store`).
 
+    Per level d and state id s': the mixture ``Q[s'] = sum_j p(s' | s_j,
+    a_j)`` over the ring's pairs, the sums ``G[s']`` of the age factors g_i
+    and ``GV[s']`` of g_i V_i over the samples whose next state is s', and
+    their number. The estimator reads ``table[d]`` (n, 3): ``G/Q``, ``GV/Q``
+    and 1.0 where a sample is -- a state's three entries side by side, so a
+    state's successors are one gather. A sample entering or leaving changes
+    Q at its pair's successors and the sums at its next state, and only
+    those entries of the table are recomputed.
+    """
 
-class _DenseWeights:
-    """Per depth: u and u*V summed per next-state id, and 1.0 where samples are."""
+    incremental = True
 
-    def __init__(self, levels: int, capacity: int, n: int):
-        self.table = np.zeros((levels, 3, n))
+    def __init__(self, kernel: FlatKernel, levels: int):
+        n = kernel.n_states
+        self.kernel, self.n = kernel, n
+        self.table = np.zeros((levels, n, 3))
+        self._rows = self.table.reshape(levels * n, 3)
         self._views = [_DenseView(self.table[d]) for d in range(levels)]
-        self._prev = np.zeros((levels, capacity), dtype=np.int64)
-        self._prev_valid = np.zeros((levels, capacity), dtype=bool)
+        self._q = np.zeros((levels, n))
+        self._g = np.zeros((levels, n))
+        self._gv = np.zeros((levels, n))
+        self._c = np.zeros((levels, n), dtype=np.int64)
 
     def view(self, d: int) -> "_DenseView":
         return self._views[d]
 
-    def refresh(self, ds, dst, u, uv, valid):
-        """Rebuild levels ``ds`` from their samples (rows of ``dst``/``u``/``uv``, masked by ``valid``)."""
-        t = self.table
-        pv = self._prev_valid[ds]
-        if pv.any():
-            dd = np.repeat(ds, pv.sum(axis=1))
-            t[dd, :, self._prev[ds][pv]] = 0.0
-        dd = np.repeat(ds, valid.sum(axis=1))
-        ii = dst[valid]
-        np.add.at(t, (dd, 0, ii), u[valid])
-        np.add.at(t, (dd, 1, ii), uv[valid])
-        t[dd, 2, ii] = 1.0
-        self._prev[ds] = dst
-        self._prev_valid[ds] = valid
+    def mixture(self, d: int, states) -> np.ndarray:
+        return self._q[d, states]
+
+    def add(self, ds, src, act, dst, g, value, old=None) -> None:
+        """Samples (ds[t], src[t], act[t], dst[t]) with factors g and values enter; ``old`` ones leave.
+
+        ``old`` is None or (levels, src, act, dst, g, value) of the evicted samples.
+        """
+        n = self.n
+        lines, at = act * n + src, ds * n
+        sign = np.ones(ds.size)
+        here, gs, gvs, cs = at + dst, g, g * value, np.ones(ds.size, np.int64)
+        if old is not None:
+            de, s_o, a_o, d_o, g_o, v_o = old
+            lines = np.concatenate((lines, a_o * n + s_o))
+            at = np.concatenate((at, de * n))
+            sign = np.concatenate((sign, -np.ones(de.size)))
+            here = np.concatenate((here, de * n + d_o))
+            gs = np.concatenate((gs, -g_o))
+            gvs = np.concatenate((gvs, -g_o * v_o))
+            cs = np.concatenate((cs, -np.ones(de.size, np.int64)))
+        rep, cols, probs = self.kernel.successors(lines)
+        mixed = at[rep] + cols
+        np.add.at(self._q.reshape(-1), mixed, probs * sign[rep])
+        np.add.at(self._g.reshape(-1), here, gs)
+        np.add.at(self._gv.reshape(-1), here, gvs)
+        np.add.at(self._c.reshape(-1), here, cs)
+        self._update(np.concatenate((mixed, here)))
+
+    def _update(self, idx) -> None:
+        """Recompute the table's entries ``idx`` (flat level * n + state)."""
+        c = self._c.reshape(-1)[idx] > 0
+        g, gv = self._g.reshape(-1), self._gv.reshape(-1)
+        # exact zeros where no sample is left (adding and subtracting leaves rounding residue)
+        G = np.where(c, g[idx], 0.0)
+        GV = np.where(c, gv[idx], 0.0)
+        g[idx], gv[idx] = G, GV
+        # where a sample is, Q includes its own pair's p(s'_i | s_i, a_i) > 0
+        inv = 1.0 / np.where(c, self._q.reshape(-1)[idx], 1.0)
+        out = np.empty((idx.size, 3))
+        np.multiply(G, inv, out=out[:, 0])
+        np.multiply(GV, inv, out=out[:, 1])
+        out[:, 2] = c
+        self._rows[idx] = out
+
+    def rebuild(self, ds, src, act, dst, g, value, valid) -> None:
+        """Levels ``ds`` from their samples (rows of the store's arrays, masked by ``valid``)."""
+        for a in (self._q, self._g, self._gv, self._c, self.table):
+            a[ds] = 0
+        levels = np.repeat(ds, valid.sum(axis=1))
+        self.add(levels, src[valid], act[valid], dst[valid], g[valid], value[valid])
 
 
 class _DenseView:
     __slots__ = ("table",)
 
     def __init__(self, table):
-        self.table = table
+        self.table = table  # (n, 3): sum of u, sum of u*V, 1.0 where a sample is
 
 
 class _StackedWeights:

@@ -49,10 +49,19 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ...errors import SolverError
-from .estimator import RootEstimate, q_values, root_estimate
+from .estimator import RootEstimate, estimate, q_values, root_estimate
 from .kernels import _Uniforms
 from .params import HypeParams
 from .store import EpisodeStore
+
+
+class _Falses(dict):
+    def __missing__(self, n):
+        self[n] = out = np.zeros(n, dtype=bool)
+        return out
+
+
+_NONE_SUPPORTED = _Falses()
 
 
 @dataclass
@@ -181,7 +190,10 @@ class HypePlanner:
         draw = uni.next
         root_infos = [kernel.info(r) for r in roots]
         cum = np.cumsum(root_probs)
-        levels = {d: (store.level(d) if d >= 2 else None) for d in range(1, D + 1)}
+        views = [None] * (D + 1)  # the estimator's view of each weighed level
+        for d in range(2, D + 1):
+            views[d] = store.weights.view(d)
+        counts = store.count
         storing = params.storing
         select_filled = params.unseen in ("optimistic", "explore")
         backup_filled = params.unseen == "optimistic"
@@ -206,7 +218,14 @@ class HypePlanner:
                 acts = info.actions
                 if acts.size == 0:
                     raise SolverError("hype: no action is applicable in a reachable non-terminal state")
-                q_r, q_f, sup = q_values(kernel, levels[d], s, info, gamma, bounds[d - 1])
+                if d == 1:  # one step to go: exact
+                    q_r = q_f = info.rewards
+                    sup = None
+                elif counts[d] == 0:  # nothing stored yet: every action at the bound
+                    q_r = q_f = info.rewards + gamma * bounds[d - 1]
+                    sup = _NONE_SUPPORTED[q_r.size]
+                else:
+                    q_r, q_f, sup = estimate(kernel, views[d], s, info, gamma, bounds[d - 1])
                 # small arrays: the choice is cheaper on Python lists
                 ql = (q_f if select_filled else q_r).tolist()
                 qbl = ql if select_filled == backup_filled else (q_f if backup_filled else q_r).tolist()
