@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
+import pytest
 
 from symbio.backends.sampler import FactoredSampler
 from symbio.compiler.flatten import build_flat
 from symbio.testing import random_model
 
 from models import corridor
+
+DDC = os.path.join(os.path.dirname(__file__), "..", "domains", "ddc")
 
 
 def _pairs(flat):
@@ -53,3 +58,56 @@ def test_masks_match_the_flat_model():
     assert np.allclose(sampler.terminal_reward(flat.states)[flat.terminal], flat.terminal_reward[flat.terminal])
     assert np.array_equal(flat.lookup(flat.states), np.arange(flat.n_states))
     assert flat.lookup(np.array([[10_000]])).tolist() == [-1]
+
+
+def _outcome_map(r, k, p):
+    out = {}
+    for key in zip(r.tolist(), k.tolist()):
+        out[key] = out.get(key, 0.0)
+    for row, idx, prob in zip(r.tolist(), k.tolist(), p.tolist()):
+        out[(row, idx)] += prob
+    return {key: v for key, v in out.items() if v > 0}
+
+
+@pytest.mark.parametrize("source", ["ddc:mission", "ddc:wandering", "rddl:IPPC2014/CrossingTraffic",
+                                    "rddl:IPPC2018/ChromaticDice", "rddl:IPPC2011/SysAdmin"])
+def test_tabulated_and_memoised_cpds_give_the_decision_lists_outcomes(source, monkeypatch):
+    """A CPD's table (built up front, or filled as rows meet it) answers as its rules would."""
+    from symbio.compiler import CompileOptions, compile_file, evaluate
+
+    kind, name = source.split(":")
+    if kind == "ddc":
+        obs = {"mission": "mission_kitchen_1.pl", "wandering": "wandering_1.pl"}[name]
+        model = compile_file(os.path.join(DDC, name + ".pl"), None,
+                             CompileOptions(observations=os.path.join(DDC, "scenarios", obs))).model
+    else:
+        from test_rddl_corpus import instance
+
+        model = compile_file(*instance(name, 1)).model
+    seen = {"table": 0, "memo": 0}
+    tabulated = evaluate.CPDEvaluator.outcomes
+
+    def checked(self, batch):
+        cpt = self.cpt
+        got = tabulated(self, batch)
+        if cpt is not None and self.cpt is not None:
+            before = self.default_rows
+            want = self._direct(batch)
+            self.default_rows = before
+            a, b = _outcome_map(*got), _outcome_map(*want)
+            assert a.keys() == b.keys(), (str(self.table.var), self.layer)
+            assert all(abs(a[x] - b[x]) < 1e-12 for x in a)
+            seen["memo" if cpt.lazy else "table"] += 1
+        return got
+
+    monkeypatch.setattr(evaluate.CPDEvaluator, "outcomes", checked)
+    sampler = FactoredSampler(model)
+    rng = np.random.default_rng(0)
+    states = sampler.initial(200, rng)
+    for _ in range(8):  # random applicable actions; ended episodes restart
+        app = sampler.applicable(states)
+        acts = np.array([rng.choice(np.flatnonzero(row)) for row in app])
+        states, _ = sampler.step(states, acts, rng)
+        done = sampler.terminal(states)
+        states[done] = sampler.initial(int(done.sum()), rng)
+    assert seen["table"] + seen["memo"] > 0
