@@ -98,7 +98,7 @@ _COMPILE_OPTIONS = [
                  help="DDC: ground with clingo (default; Python where ASP cannot), or in Python only."),
     click.option("--persistence/--no-persistence", default=False,
                  help="RDDL: let a state fluent without a cpf keep its value (a generated frame axiom)."),
-    click.option("--max-joint-actions", type=int, default=4096, show_default=True,
+    click.option("--max-joint-actions", type=int, default=16384, show_default=True,  # = CompileOptions
                  help="RDDL: stop when more joint actions than this satisfy the preconditions."),
     click.option("--max-states", type=int, default=None, help="Stop enumerating beyond this many states."),
     click.option("-v", "--verbose", is_flag=True, help="List what the compiler skipped or grounded in Python."),

@@ -27,7 +27,7 @@ class CompileOptions:
     observations: str | None = None    # DDC: observation file for the root state
     reward_mode: str | None = None     # DDC: "first_match" (HYPE, default) or "additive"
     persistence: bool = False          # RDDL: generate frame axioms for missing cpfs
-    max_joint_actions: int = 4096      # RDDL: guard on the joint action space
+    max_joint_actions: int = 16384     # RDDL: guard on the joint action space
     max_lifted_outcomes: int = 4096    # RDDL: guard on the outcomes of random sub-expressions of one cpf
     max_int_values: int = 10_000       # RDDL: guard on the values of one integer fluent
     frame_axioms: bool = True          # DDC: generate frame axioms (False: HYPE's undefined everywhere)

@@ -113,12 +113,16 @@ class _Linear:
             return lo <= 1e-9 and hi >= -1e-9
         return not (abs(lo) <= 1e-9 and abs(hi) <= 1e-9)
 
-    def residual(self, assignment) -> Expr:
+    def total(self, assignment) -> float:
+        """The action part of the sum under ``assignment``."""
         total = self.default_total
         for i, k in assignment.chosen.items():
             if i in self.coef:
                 total += self.contrib[i][k] - self.default_part[i]
-        return mk_cmp(self.op, mk_arith("+", number(total), self.rest), ZERO)
+        return total
+
+    def residual(self, assignment) -> Expr:
+        return mk_cmp(self.op, mk_arith("+", number(self.total(assignment)), self.rest), ZERO)
 
 
 def _linear_form(e: Expr, numeric_action):
@@ -182,6 +186,7 @@ class JointActions:
         self.where = where
         self.constraints: list[_Constraint] = []
         self._checked: dict[tuple, bool] = {}
+        self._residuals: dict[tuple, Expr] = {}
         self.by_var: list[list[_Constraint]] = [[] for _ in avars]
         self.state_only: list[Expr] = []
         for expr, loc in constraints:
@@ -236,10 +241,21 @@ class JointActions:
         return e
 
     def _residual(self, c: _Constraint, assignment: "_Assignment") -> Expr:
+        # it depends only on the non-default choices among the fluents c mentions (on their
+        # sum, when linear): joint actions share it
         if c.linear is not None:
-            return self._settle(c.linear.residual(assignment))
-        binding = {Ref(Layer.ACTION, i): self.avars[i].domain[assignment[i]] for i in c.mentions}
-        return self._settle(substitute(c.expr, binding))
+            key = (id(c), c.linear.total(assignment))
+        else:
+            key = (id(c), tuple(ik for ik in assignment.chosen.items() if ik[0] in c.mentions))
+        hit = self._residuals.get(key)
+        if hit is None:
+            if c.linear is not None:
+                hit = self._settle(c.linear.residual(assignment))
+            else:
+                binding = {Ref(Layer.ACTION, i): self.avars[i].domain[assignment[i]] for i in c.mentions}
+                hit = self._settle(substitute(c.expr, binding))
+            self._residuals[key] = hit
+        return hit
 
     def _possible(self, c: _Constraint, frontier: int, chosen: dict[int, int]) -> bool:
         if c.linear is not None:

@@ -29,16 +29,18 @@ DOMAINS = {
 CASES = [f"{comp}/{name}" for comp, names in DOMAINS.items() for name in names]
 
 # The instances whose joint action spaces exceed the default guard
-# (CompileOptions.max_joint_actions = 4096): RDDL 2018 leaves
+# (CompileOptions.max_joint_actions = 16384): RDDL 2018 leaves
 # max-nondef-actions unbounded and constrains with preconditions, which still
-# allow more than 4096 combinations of tens to thousands of action fluents;
-# TriangleTireworld 9 and 10 have 4423 move-car fluents. Instance numbers.
+# allow more than 16384 combinations of tens to hundreds of action fluents.
+# Instance numbers. (Measured with a guard of 131072: AcademicAdvising 11
+# has 32,568 joint actions, CooperativeRecon 17 47,468, Manufacturer 13
+# 86,070, RedFinnedBlueEye 16 and 17 31,438 and 46,346, WildlifePreserve 19
+# and 20 65,536; the others more than 131,072.)
 TOO_MANY_JOINT_ACTIONS = {
-    "IPPC2014/TriangleTireworld": {9, 10},
-    "IPPC2018/AcademicAdvising": {11, 14, 15, 16, 17, 18, 19, 20},
-    "IPPC2018/CooperativeRecon": {9, 12, 15, 17, 18, 20},
-    "IPPC2018/Manufacturer": {3, 5, 7, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20},
-    "IPPC2018/RedFinnedBlueEye": {12, 16, 17, 19, 20},
+    "IPPC2018/AcademicAdvising": {11, 14, 16, 17, 18, 19, 20},
+    "IPPC2018/CooperativeRecon": {17, 18, 20},
+    "IPPC2018/Manufacturer": {11, 12, 13, 14, 15, 16, 17, 18, 19, 20},
+    "IPPC2018/RedFinnedBlueEye": {16, 17, 19, 20},
     "IPPC2018/WildlifePreserve": {19, 20},
 }
 
