@@ -56,8 +56,11 @@ from .store import EpisodeStore
 
 
 class _Falses(dict):
+    """n -> a read-only all-False mask of length n, made once per length."""
+
     def __missing__(self, n):
         self[n] = out = np.zeros(n, dtype=bool)
+        out.flags.writeable = False
         return out
 
 
