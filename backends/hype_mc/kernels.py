@@ -273,7 +273,7 @@ class _FlatSums:
         self._q = np.zeros((levels, n))
         self._g = np.zeros((levels, n))
         self._gv = np.zeros((levels, n))
-        self._c = np.zeros((levels, n), dtype=np.int64)
+        self._c = np.zeros((levels, n), dtype=np.int32)  # at most the ring's capacity
 
     def view(self, d: int) -> "_DenseView":
         return self._views[d]
@@ -289,7 +289,7 @@ class _FlatSums:
         n = self.n
         lines, at = act * n + src, ds * n
         sign = np.ones(ds.size)
-        here, gs, gvs, cs = at + dst, g, g * value, np.ones(ds.size, np.int64)
+        here, gs, gvs, cs = at + dst, g, g * value, np.ones(ds.size, np.int32)
         if old is not None:
             de, s_o, a_o, d_o, g_o, v_o = old
             lines = np.concatenate((lines, a_o * n + s_o))
@@ -298,7 +298,7 @@ class _FlatSums:
             here = np.concatenate((here, de * n + d_o))
             gs = np.concatenate((gs, -g_o))
             gvs = np.concatenate((gvs, -g_o * v_o))
-            cs = np.concatenate((cs, -np.ones(de.size, np.int64)))
+            cs = np.concatenate((cs, -np.ones(de.size, np.int32)))
         rep, cols, probs = self.kernel.successors(lines)
         mixed = at[rep] + cols
         np.add.at(self._q.reshape(-1), mixed, probs * sign[rep])
@@ -315,8 +315,9 @@ class _FlatSums:
         G = np.where(c, g[idx], 0.0)
         GV = np.where(c, gv[idx], 0.0)
         g[idx], gv[idx] = G, GV
-        # where a sample is, Q includes its own pair's p(s'_i | s_i, a_i) > 0
-        inv = 1.0 / np.where(c, self._q.reshape(-1)[idx], 1.0)
+        # where a sample is, Q includes its own pair's p(s'_i | s_i, a_i) > 0; the floor keeps
+        # a cancelling sum (a tiny probability beside large ones) from dividing by zero
+        inv = 1.0 / np.where(c, np.maximum(self._q.reshape(-1)[idx], 1e-300), 1.0)
         out = np.empty((idx.size, 3))
         np.multiply(G, inv, out=out[:, 0])
         np.multiply(GV, inv, out=out[:, 1])
