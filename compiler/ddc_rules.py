@@ -23,7 +23,8 @@ import itertools
 from dataclasses import dataclass, field
 
 from ..errors import GroundingError, Location
-from .prolog_terms import NOWHERE, Atom, Number, Struct, Term, Var, location, to_text
+from .ddc_program import split_time as program_split_time
+from .prolog_terms import NOWHERE, Atom, Struct, Term, Var, location, to_text
 
 T, T1, T0 = "t", "t+1", "0"
 
@@ -103,22 +104,8 @@ class TimedRule:
 
 def split_time(t: Term) -> tuple[Term, str] | None:
     """``h:t`` -> (h, 't'); ``h:t+1`` -> (h, 't+1'); ``h:0`` -> (h, '0'); else None."""
-    if isinstance(t, Struct) and t.functor == "+" and len(t.args) == 2:
-        inner, one = t.args
-        if (
-            isinstance(one, Number) and one.value == 1
-            and isinstance(inner, Struct) and inner.functor == ":" and len(inner.args) == 2
-            and isinstance(inner.args[1], Atom) and inner.args[1].name == "t"
-        ):
-            return inner.args[0], T1
-        return None
-    if isinstance(t, Struct) and t.functor == ":" and len(t.args) == 2:
-        tag = t.args[1]
-        if isinstance(tag, Atom) and tag.name == "t":
-            return t.args[0], T
-        if isinstance(tag, Number) and tag.value == 0:
-            return t.args[0], T0
-    return None
+    inner, time = program_split_time(t)
+    return None if time is None else (inner, time.value)
 
 
 # --- bodies --------------------------------------------------------------------------
