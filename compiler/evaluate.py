@@ -685,15 +685,17 @@ class _CPT:
         """Outcomes by key; keys never met before are evaluated once, then kept."""
         n = batch.n
         key = self._keys(batch)
-        uniq, first = np.unique(key, return_index=True)
-        pos = np.searchsorted(self.keys, uniq)
-        known = np.zeros(uniq.size, dtype=bool)
+        pos = np.searchsorted(self.keys, key)
         if self.keys.size:
-            posc = np.minimum(pos, self.keys.size - 1)
-            known = self.keys[posc] == uniq
-        if not known.all():
-            self._add(uniq[~known], batch.take(first[~known]), ev)
-        slot = self.slot_of[np.searchsorted(self.keys, key)]
+            known = self.keys[np.minimum(pos, self.keys.size - 1)] == key
+        else:
+            known = np.zeros(n, dtype=bool)
+        if not known.all():  # evaluate each new key once, on the first row that has it
+            missing = np.flatnonzero(~known)
+            uniq, first = np.unique(key[missing], return_index=True)
+            self._add(uniq, batch.take(missing[first]), ev)
+            pos = np.searchsorted(self.keys, key)
+        slot = self.slot_of[pos]
         defaults = int(self.default_key[slot].sum())
         counts = self.counts[slot]
         if counts.size and counts.max() == 1 and counts.min() == 1:
