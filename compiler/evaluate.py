@@ -603,6 +603,8 @@ class _CPT:
         for i in range(len(sizes) - 2, -1, -1):
             mult[i] = mult[i + 1] * sizes[i + 1]
         self.mult = mult
+        self.terms = [(lay, i, int(m)) for (lay, i), m in zip(parents, mult)]  # for _keys
+        self.layers = sorted({lay for lay, _ in parents})
         self.ready = False
         self.lazy = lazy
         if lazy:  # the entries met so far: sorted keys -> slot; per slot its outcome run
@@ -677,8 +679,15 @@ class _CPT:
 
     def _keys(self, batch: Batch) -> np.ndarray:
         key = np.zeros(batch.n, dtype=np.int64)
-        for (lay, i), m in zip(self.parents, self.mult):
-            key += batch.column(lay, i).astype(np.int64, copy=False) * m
+        mats = [batch.cur, batch.interm, batch.nxt, batch.action]  # indexed by Layer
+        for lay in self.layers:
+            m = mats[lay]
+            if m is None:
+                raise ModelError(f"{lay.name.lower()} values are not available here")
+            if m.dtype != np.int64:
+                mats[lay] = m.astype(np.int64)
+        for lay, i, m in self.terms:  # a shared action row (1, k) broadcasts
+            key += mats[lay][:, i] * m
         return key
 
     def lookup_lazy(self, batch: Batch, ev: "CPDEvaluator"):
