@@ -263,39 +263,42 @@ class _FlatSums:
     """
 
     incremental = True
+    FIRST = 2  # levels 0 and 1 are never weighed (Q_1 = R exactly): no arrays for them
 
     def __init__(self, kernel: FlatKernel, levels: int):
         n = kernel.n_states
+        m = max(levels - self.FIRST, 0)
         self.kernel, self.n = kernel, n
-        self.table = np.zeros((levels, n, 3))
-        self._rows = self.table.reshape(levels * n, 3)
-        self._views = [_DenseView(self.table[d]) for d in range(levels)]
-        self._q = np.zeros((levels, n))
-        self._g = np.zeros((levels, n))
-        self._gv = np.zeros((levels, n))
-        self._c = np.zeros((levels, n), dtype=np.int32)  # at most the ring's capacity
+        self.table = np.zeros((m, n, 3))
+        self._rows = self.table.reshape(m * n, 3)
+        self._views = [_DenseView(self.table[k]) for k in range(m)]
+        self._q = np.zeros((m, n))
+        self._g = np.zeros((m, n))
+        self._gv = np.zeros((m, n))
+        self._c = np.zeros((m, n), dtype=np.int32)  # at most the ring's capacity
 
     def view(self, d: int) -> "_DenseView":
-        return self._views[d]
+        return self._views[d - self.FIRST]
 
     def mixture(self, d: int, states) -> np.ndarray:
-        return self._q[d, states]
+        return self._q[d - self.FIRST, states]
 
     def add(self, ds, src, act, dst, g, value, old=None) -> None:
         """Samples (ds[t], src[t], act[t], dst[t]) with factors g and values enter; ``old`` ones leave.
 
         ``old`` is None or (levels, src, act, dst, g, value) of the evicted samples.
         """
-        n = self.n
-        lines, at = act * n + src, ds * n
+        n, first = self.n, self.FIRST
+        lines, at = act * n + src, (ds - first) * n
         sign = np.ones(ds.size)
         here, gs, gvs, cs = at + dst, g, g * value, np.ones(ds.size, np.int32)
         if old is not None:
             de, s_o, a_o, d_o, g_o, v_o = old
             lines = np.concatenate((lines, a_o * n + s_o))
-            at = np.concatenate((at, de * n))
+            at_o = (de - first) * n
+            at = np.concatenate((at, at_o))
             sign = np.concatenate((sign, -np.ones(de.size)))
-            here = np.concatenate((here, de * n + d_o))
+            here = np.concatenate((here, at_o + d_o))
             gs = np.concatenate((gs, -g_o))
             gvs = np.concatenate((gvs, -g_o * v_o))
             cs = np.concatenate((cs, -np.ones(de.size, np.int32)))
@@ -308,7 +311,7 @@ class _FlatSums:
         self._update(np.concatenate((mixed, here)))
 
     def _update(self, idx) -> None:
-        """Recompute the table's entries ``idx`` (flat level * n + state)."""
+        """Recompute the table's entries ``idx`` ((level - FIRST) * n + state)."""
         c = self._c.reshape(-1)[idx] > 0
         g, gv = self._g.reshape(-1), self._gv.reshape(-1)
         # exact zeros where no sample is left (adding and subtracting leaves rounding residue)
@@ -327,7 +330,7 @@ class _FlatSums:
     def rebuild(self, ds, src, act, dst, g, value, valid) -> None:
         """Levels ``ds`` from their samples (rows of the store's arrays, masked by ``valid``)."""
         for a in (self._q, self._g, self._gv, self._c, self.table):
-            a[ds] = 0
+            a[ds - self.FIRST] = 0
         levels = np.repeat(ds, valid.sum(axis=1))
         self.add(levels, src[valid], act[valid], dst[valid], g[valid], value[valid])
 

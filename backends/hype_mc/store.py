@@ -203,7 +203,8 @@ class EpisodeStore:
         if self.incremental:
             m = self.samples(d)
             out = np.zeros(self.capacity)
-            out[:m] = self.weights.mixture(d, self.dst[d, :m])
+            if d >= 2:  # levels below are never weighed
+                out[:m] = self.weights.mixture(d, self.dst[d, :m])
             return out
         return self.colsum[d]
 
