@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import stat
 
 from symbio.cli import cli
 from symbio.compiler import ir_json
@@ -70,3 +71,17 @@ def test_failed_output_leaves_no_partial_file(runner, tmp_path):
     assert res.exit_code == 3
     assert not target.exists()
     assert not [p for p in os.listdir(tmp_path) if p.startswith(".symbio-")]
+
+
+def test_output_file_gets_the_permissions_open_would_give(runner, tmp_path):
+    path = _write(tmp_path, corridor())
+    target = tmp_path / "out.json"
+    old = os.umask(0o022)
+    try:
+        assert runner.invoke(cli, ["compile", path, "-o", str(target)]).exit_code == 0
+        assert stat.S_IMODE(target.stat().st_mode) == 0o644  # a new file: 0666 under the umask
+        target.chmod(0o664)
+        assert runner.invoke(cli, ["compile", path, "-o", str(target)]).exit_code == 0
+        assert stat.S_IMODE(target.stat().st_mode) == 0o664  # an existing file keeps its mode
+    finally:
+        os.umask(old)
