@@ -115,7 +115,43 @@ def compile_ddc(path: str, options, timings: dict) -> tuple:
             spec.rules, grounding, PythonGrounder(spec.engine), spec.interm, observations, decl, reward_mode,
             name, program.files or (path,), settings,
         )
+    warnings.extend(unknown_observed_values(program, observations))
     return model, notes, warnings
+
+
+def unknown_observed_values(program, observations) -> list[str]:
+    """Warnings for observed values with a name that appears nowhere in the domain.
+
+    An observation rule such as ``located(X):t+1 ~ val(R) := observation(camera(X)) ~= R``
+    accepts any value, so a misspelt ``sofaa`` becomes a state value that no rule
+    or fact mentions: the domain quietly plans with a place that does not exist.
+    Every atom and functor of an observed value must occur in some clause (numbers
+    and strings are not checked).
+    """
+    names: set[str] = set()
+    stack = [c.term for c in program.clauses]
+    while stack:
+        t = stack.pop()
+        if isinstance(t, Atom):
+            names.add(t.name)
+        elif isinstance(t, Struct):
+            names.add(t.functor)
+            stack.extend(t.args)
+    out = []
+    for obs in observations:
+        unknown, todo = [], [obs.value]
+        while todo:
+            t = todo.pop()
+            if isinstance(t, Atom) and t.name not in names:
+                unknown.append(t.name)
+            elif isinstance(t, Struct):
+                if t.functor not in names and t.functor != ",":
+                    unknown.append(t.functor)
+                todo.extend(t.args)
+        if unknown:
+            out.append(f"{obs.loc}: {', '.join(sorted(set(unknown)))} in the observed value "
+                       f"{to_text(obs.value)} of {to_text(obs.key)} appears in no clause of the domain (a typo?)")
+    return out
 
 
 def _fact_arguments(program) -> set:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 
 import pytest
 
@@ -84,6 +85,28 @@ def test_a_missing_observation_is_warned_about_with_a_hint(tmp_path, runner):
     full = compile_file(os.path.join(DDC, "mission.pl"), None,
                         CompileOptions(observations=os.path.join(SCENARIOS, "mission_kitchen_1.pl")))
     assert full.warnings == ()
+
+
+@pytest.mark.parametrize("scenario", sorted(f for f in os.listdir(SCENARIOS) if f != "expected.json"))
+def test_a_misspelt_observed_value_is_warned_about_at_its_line(scenario, tmp_path, runner):
+    domain = "wandering" if scenario.startswith("wandering") else "mission"
+    original = os.path.join(SCENARIOS, scenario)
+    clean = compile_file(os.path.join(DDC, domain + ".pl"), None, CompileOptions(observations=original))
+    assert clean.warnings == ()  # the paper's observations name only what the domain knows
+    lines = open(original).read().split("\n")
+    # the first place observed outside a comment, misspelt
+    line, (word, typo) = next(
+        (n, pair) for n, text in enumerate(lines, 1) for pair in (("sofa", "sofaa"), ("bed", "bedd"))
+        if not text.lstrip().startswith(("%", "#")) and re.search(rf"\b{pair[0]}\b", text)
+    )
+    lines[line - 1] = re.sub(rf"\b{word}\b", typo, lines[line - 1], count=1)
+    bad = tmp_path / scenario
+    bad.write_text("\n".join(lines))
+    compiled = compile_file(os.path.join(DDC, domain + ".pl"), None, CompileOptions(observations=str(bad)))
+    (warning,) = compiled.warnings
+    assert warning.startswith(f"{bad}:{line}:") and f"{typo} in the observed value" in warning
+    res = runner.invoke(cli, ["compile", os.path.join(DDC, domain + ".pl"), "--observations", str(bad)])
+    assert res.exit_code == 0 and "appears in no clause of the domain" in res.stderr
 
 
 def test_malformed_observations_are_a_parse_error(runner):
