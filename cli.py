@@ -338,9 +338,12 @@ def _print_decision(decision):
     extra_cols = [k for k in ("stderr", "samples") if isinstance(decision.extra.get(k), dict)]
     for k in extra_cols:
         table.add_column(k, justify="right")
-    for label, q in sorted(decision.q.items(), key=lambda kv: -kv[1]):
+    samples = decision.extra.get("samples") if "samples" in extra_cols else None
+    # an action without samples has only its optimistic bound: listed after the estimates
+    unseen = (lambda label: samples.get(label) == 0) if samples else (lambda label: False)  # noqa: E731
+    for label, q in sorted(decision.q.items(), key=lambda kv: (unseen(kv[0]), -kv[1])):
         mark = "[bold]" if label == decision.action else ""
-        row = [f"{mark}{label}", f"{q:.4f}"]
+        row = [f"{mark}{label}", f"{q:.4f} (bound)" if unseen(label) else f"{q:.4f}"]
         for k in extra_cols:
             v = decision.extra[k].get(label)
             row.append("" if v is None else (f"{v:.4f}" if isinstance(v, float) else str(v)))
@@ -352,6 +355,8 @@ def _print_decision(decision):
         f"value {decision.value:.4f}, horizon {horizon}, discount {decision.discount}{states}, {decision.time_s:.3f} s",
         highlight=False,
     )
+    if decision.extra.get("deadline_hit"):
+        console.print(f"the deadline stopped it after {decision.extra.get('episodes')} episode(s)", highlight=False)
 
 
 @cli.command("compare")
