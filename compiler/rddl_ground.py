@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from ..errors import GroundingError, Location
 from . import rddl_ast as A
 from .expr import Const, Expr, Layer, Ref
+from .rddl_read import token_location
 from .rddl_fold import (
     BOOL,
     as_const_number,
@@ -309,8 +310,12 @@ class Lowerer:
         self._inlining: set[tuple] = set()
         self._aggregates: dict[tuple, tuple] = {}
 
-    def fail(self, message: str):
-        raise GroundingError(f"{message} (in {self.context})", self.location)
+    def fail(self, message: str, token: str | None = None):
+        """A GroundingError in the current cpf; at ``token``'s first use there, when given."""
+        loc = self.location
+        if token is not None and loc is not None:
+            loc = token_location(loc, token)
+        raise GroundingError(f"{message} (in {self.context})", loc)
 
     def kind(self, e: Expr) -> str:
         return self.u.kind(e)
@@ -349,7 +354,7 @@ class Lowerer:
         try:
             return Const(env[node.name])
         except KeyError:
-            self.fail(f"the variable {node.name} is not bound")
+            self.fail(f"the variable {node.name} is not bound", node.name)
 
     def _unary(self, node: A.Unary, env):
         a = self.lower(node.arg, env)
@@ -514,7 +519,7 @@ class Lowerer:
         name = node.name
         arity = _FUNCTION_ARITY.get(name)
         if arity is None:
-            self.fail(f"the function {name}[...] is not supported")
+            self.fail(f"the function {name}[...] is not supported", name)
         return self.call(name, [self.lower(a, env) for a in node.args])
 
     def call(self, name: str, args: list[Expr]) -> Expr:
@@ -587,7 +592,7 @@ class Lowerer:
         if decl is None:
             if not node.args and not node.primed and node.name in u.type_of_value:
                 return Const(node.name)  # an object constant written bare
-            self.fail(f"{node.name} is not a declared pvariable")
+            self.fail(f"{node.name} is not a declared pvariable", node.name)
         args = [self._argument(a, env) for a in node.args]
         if len(args) != len(decl.params):
             self.fail(f"{decl.name} takes {len(decl.params)} argument{'s' if len(decl.params) != 1 else ''},"
@@ -611,7 +616,7 @@ class Lowerer:
         if isinstance(a, A.Fluent) and not a.args and a.name not in self.u.decls:
             if a.name in self.u.type_of_value:
                 return Const(a.name)
-            self.fail(f"{a.name} is neither an object nor a pvariable")
+            self.fail(f"{a.name} is neither an object nor a pvariable", a.name)
         return self.lower(a, env)
 
     def _expand_argument(self, node, decl, args, i):

@@ -67,6 +67,30 @@ def line_col(text: str, offset: int) -> tuple[int, int]:
     return line, col
 
 
+def token_location(loc: Location, token: str) -> Location:
+    """Where ``token`` is first used in the definition that starts at ``loc`` (up to its ``;``).
+
+    The parse trees carry locations down to cpfs only; an error about a name
+    inside one (a misspelt fluent, say) is then pointed at the name itself.
+    ``loc`` when the file cannot be read or the name is not found.
+    """
+    try:
+        with open(loc.file, encoding="utf-8", errors="replace") as fh:
+            text = fh.read()
+    except OSError:
+        return loc
+    lines = text.split("\n")
+    if not (1 <= loc.line <= len(lines)):
+        return loc
+    start = sum(len(x) + 1 for x in lines[: loc.line - 1]) + max(loc.col - 1, 0)
+    code = strip_comments(text)
+    end = code.find(";", start)
+    m = re.compile(r"(?<![\w-])" + re.escape(token) + r"(?![\w-])").search(code, start, end if end >= 0 else len(code))
+    if m is None:
+        return loc
+    return Location(loc.file, *line_col(text, m.start()))
+
+
 # --- the parsers ------------------------------------------------------------------------
 
 

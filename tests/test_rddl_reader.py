@@ -64,6 +64,21 @@ def test_a_syntax_error_is_a_parse_error_at_its_line_and_column(tmp_path, capfd)
     assert out == "" and errout == ""  # pyrddl's own printing is captured
 
 
+@pytest.mark.parametrize("wrong, right, name", [("on(?l);", "onn(?l);", "onn"),
+                                                ("if (flip(?l))", "if (flipp(?l))", "flipp"),
+                                                ("else on(?l)", "else on(?k)", "?k")])
+def test_a_wrong_name_in_a_cpf_is_a_grounding_error_at_the_name(tmp_path, wrong, right, name):
+    bad = DOMAIN.replace(wrong, right)
+    dom, inst = write(tmp_path, "d.rddl", bad), write(tmp_path, "i.rddl", INSTANCE)
+    with pytest.raises(GroundingError) as err:
+        compile_file(dom, inst)
+    lines = bad.splitlines()
+    line = next(n for n, text in enumerate(lines, 1) if right in text)
+    col = lines[line - 1].index(right) + right.index(name) + 1
+    assert (err.value.location.file, err.value.location.line, err.value.location.col) == (dom, line, col)
+    assert name in err.value.message
+
+
 def test_an_illegal_character_is_a_parse_error(tmp_path, capfd):
     dom = write(tmp_path, "d.rddl", DOMAIN.replace("reward = ", "reward = # "))
     with pytest.raises(ParseError) as err:
