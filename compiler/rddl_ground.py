@@ -596,7 +596,7 @@ class Lowerer:
         args = [self._argument(a, env) for a in node.args]
         if len(args) != len(decl.params):
             self.fail(f"{decl.name} takes {len(decl.params)} argument{'s' if len(decl.params) != 1 else ''},"
-                      f" not {len(args)}")
+                      f" not {len(args)}", decl.name)
         open_at = next((i for i, a in enumerate(args) if not isinstance(a, Const)), None)
         if open_at is not None:
             return self._expand_argument(node, decl, args, open_at)
@@ -604,7 +604,8 @@ class Lowerer:
         for a, t in zip(args, decl.params):
             v = a.value
             if u.type_of_value.get(v) != t:
-                self.fail(f"{format_value(v, 'rddl')} is not a {t}, the type of that argument of {decl.name}")
+                self.fail(f"{format_value(v, 'rddl')} is not a {t}, the type of that argument of {decl.name}",
+                          decl.name)
             values.append(v)
         return self.ground_fluent(decl, tuple(values), node.primed)
 

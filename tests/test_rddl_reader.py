@@ -66,8 +66,9 @@ def test_a_syntax_error_is_a_parse_error_at_its_line_and_column(tmp_path, capfd)
 
 @pytest.mark.parametrize("wrong, right, name", [("on(?l);", "onn(?l);", "onn"),
                                                 ("if (flip(?l))", "if (flipp(?l))", "flipp"),
-                                                ("else on(?l)", "else on(?k)", "?k")])
-def test_a_wrong_name_in_a_cpf_is_a_grounding_error_at_the_name(tmp_path, wrong, right, name):
+                                                ("else on(?l)", "else on(?k)", "?k"),
+                                                ("if (flip(?l))", "if (flip(?l, ?l))", "flip")])
+def test_a_wrong_name_or_arity_in_a_cpf_is_a_grounding_error_at_the_name(tmp_path, wrong, right, name):
     bad = DOMAIN.replace(wrong, right)
     dom, inst = write(tmp_path, "d.rddl", bad), write(tmp_path, "i.rddl", INSTANCE)
     with pytest.raises(GroundingError) as err:
