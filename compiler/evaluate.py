@@ -587,6 +587,14 @@ class CPDEvaluator:
         return np.concatenate(rows_out), np.concatenate(idx_out), np.concatenate(p_out)
 
 
+def runs(starts: np.ndarray, counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Runs ``starts[i] .. starts[i] + counts[i] - 1`` laid end to end: (run of each position, position)."""
+    counts = np.asarray(counts, dtype=np.int64)
+    rows = np.repeat(np.arange(counts.size, dtype=np.int64), counts)
+    offsets = np.arange(rows.size, dtype=np.int64) - np.repeat(np.cumsum(counts) - counts, counts)
+    return rows, np.repeat(np.asarray(starts, dtype=np.int64), counts) + offsets
+
+
 class _CPT:
     """A CPD tabulated over the joint values of its parents (when they are few).
 
@@ -710,9 +718,7 @@ class _CPT:
         if counts.size and counts.max() == 1 and counts.min() == 1:
             pos = self.starts[slot]
             return np.arange(n, dtype=np.int64), self.idx[pos], self.p[pos], defaults
-        rows = np.repeat(np.arange(n, dtype=np.int64), counts)
-        offsets = np.arange(rows.size, dtype=np.int64) - np.repeat(np.cumsum(counts) - counts, counts)
-        pos = np.repeat(self.starts[slot], counts) + offsets
+        rows, pos = runs(self.starts[slot], counts)
         return rows, self.idx[pos], self.p[pos], defaults
 
     def _add(self, new_keys: np.ndarray, sub: Batch, ev: "CPDEvaluator") -> None:
@@ -748,9 +754,7 @@ class _CPT:
             pos = self.starts[key]
             return np.arange(n, dtype=np.int64), self.idx[pos], self.p[pos], defaults
         counts = self.counts[key]
-        rows = np.repeat(np.arange(n, dtype=np.int64), counts)
-        offsets = np.arange(rows.size, dtype=np.int64) - np.repeat(np.cumsum(counts) - counts, counts)
-        pos = np.repeat(self.starts[key], counts) + offsets
+        rows, pos = runs(self.starts[key], counts)
         return rows, self.idx[pos], self.p[pos], defaults
 
 

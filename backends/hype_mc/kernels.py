@@ -27,7 +27,7 @@ import weakref
 
 import numpy as np
 
-from ...compiler.evaluate import full
+from ...compiler.evaluate import full, runs
 from ...compiler.expr import Layer, refs
 from ...compiler.flatten import FlatModel
 from ...compiler.ir import Model, RewardMode
@@ -183,10 +183,7 @@ class FlatKernel:
     def successors(self, lines):
         """The CSR entries of rows ``lines`` (a * n + s), concatenated: (which line, state, probability)."""
         lo = self._indptr[lines]
-        lengths = self._indptr[lines + 1] - lo
-        total = int(lengths.sum())
-        rep = np.repeat(np.arange(lines.size), lengths)
-        pos = np.arange(total) + np.repeat(lo - (np.cumsum(lengths) - lengths), lengths)
+        rep, pos = runs(lo, self._indptr[lines + 1] - lo)
         return rep, self._cols[pos], self._data[pos]
 
     def likelihood_matrix(self, s, dst, actions=None) -> np.ndarray:
