@@ -19,25 +19,7 @@ import time
 
 import numpy as np
 
-
-def _status_kib(field: str) -> int | None:
-    try:
-        with open("/proc/self/status") as f:
-            for line in f:
-                if line.startswith(field + ":"):
-                    return int(line.split()[1])
-    except OSError:
-        pass
-    return None
-
-
-def _reset_peak() -> bool:
-    try:
-        with open("/proc/self/clear_refs", "w") as f:
-            f.write("5")
-        return True
-    except OSError:
-        return False
+from memstat import reset_peak, status_kib  # benchmarks/ is on the path of its scripts
 
 
 def main() -> None:
@@ -61,13 +43,13 @@ def main() -> None:
     times, peak = [], None
     for i in range(args.runs):
         gc.collect()
-        before = _status_kib("VmRSS")
-        exact = _reset_peak()
+        before = status_kib("VmRSS")
+        exact = reset_peak()
         t0 = time.perf_counter()
         flat = build_flat(model)
         times.append(time.perf_counter() - t0)
         if i == 0 and exact and before is not None:
-            peak = _status_kib("VmHWM") - before
+            peak = status_kib("VmHWM") - before
         print(f"  run {i + 1}: {times[-1]:.2f} s")
         if i < args.runs - 1:
             del flat

@@ -30,28 +30,12 @@ import time
 
 import numpy as np
 
+from memstat import reset_peak, status_kib  # benchmarks/ is on the path of its scripts
+
 SIDES = ("storm", "ours", "ours+policy")
 
 
 # --- worker: one side, one size, in a fresh process ---------------------------------
-
-
-def _status_kib(field: str) -> int:
-    with open("/proc/self/status") as f:
-        for line in f:
-            if line.startswith(field + ":"):
-                return int(line.split()[1])
-    raise KeyError(field)
-
-
-def _reset_peak() -> bool:
-    """Reset the kernel's peak-RSS counter (VmHWM) to the current RSS (Linux >= 4.0)."""
-    try:
-        with open("/proc/self/clear_refs", "w") as f:
-            f.write("5")
-        return True
-    except OSError:
-        return False
 
 
 def worker(side: str, n: int, actions: int, succ: int, horizon: int, solves: int, seed: int, out: str) -> None:
@@ -61,7 +45,7 @@ def worker(side: str, n: int, actions: int, succ: int, horizon: int, solves: int
 
     if side == "storm":
         import stormpy  # noqa: F401  (its libraries are not the model's memory)
-    base_kib = _status_kib("VmRSS")
+    base_kib = status_kib("VmRSS")
     flat = random_flat(n, actions, succ, seed=seed)
     build = {}
     if side == "storm":
@@ -70,7 +54,7 @@ def worker(side: str, n: int, actions: int, succ: int, horizon: int, solves: int
         n_flat = flat.n_states
         del flat  # Storm's side keeps only Storm's model
         gc.collect()
-        model_kib = _status_kib("VmRSS") - base_kib
+        model_kib = status_kib("VmRSS") - base_kib
 
         def solve():
             result = peers.storm_cumulative_reward(storm, horizon)
@@ -78,7 +62,7 @@ def worker(side: str, n: int, actions: int, succ: int, horizon: int, solves: int
     else:
         n_flat = flat.n_states
         gc.collect()
-        model_kib = _status_kib("VmRSS") - base_kib
+        model_kib = status_kib("VmRSS") - base_kib
         keep = side == "ours+policy"
 
         def solve():
@@ -89,13 +73,13 @@ def worker(side: str, n: int, actions: int, succ: int, horizon: int, solves: int
     times, cpu, peak_kib, kept = [], [], None, None
     for i in range(solves):
         gc.collect()
-        before = _status_kib("VmRSS")
-        exact_peak = _reset_peak()
+        before = status_kib("VmRSS")
+        exact_peak = reset_peak()
         c0 = time.process_time()
         values, t = solve()
         cpu.append(time.process_time() - c0)
         if i == 0:  # the first solve's memory, and its values for the comparison
-            peak_kib = _status_kib("VmHWM") - before if exact_peak else None
+            peak_kib = status_kib("VmHWM") - before if exact_peak else None
             kept = values
         times.append(t)
         del values
