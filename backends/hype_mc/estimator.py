@@ -45,14 +45,26 @@ def q_values(kernel, level: Level | None, s, info: StateInfo, gamma: float, opti
     """
     if level is None:  # one step to go
         return info.rewards, info.rewards, None
-    if level.size == 0:
-        q = info.rewards + gamma * optimistic
-        return q, q, np.zeros(info.actions.size, dtype=bool)
-    return estimate(kernel, level.weights, s, info, gamma, optimistic)
+    return estimate(kernel, level.weights if level.size else None, s, info, gamma, optimistic)
+
+
+class _Falses(dict):
+    """n -> a read-only all-False mask of length n, made once per length."""
+
+    def __missing__(self, n):
+        self[n] = out = np.zeros(n, dtype=bool)
+        out.flags.writeable = False
+        return out
+
+
+_NONE_SUPPORTED = _Falses()
 
 
 def estimate(kernel, weights, s, info: StateInfo, gamma: float, optimistic: float):
-    """:func:`q_values` on a non-empty level, given the kernel's view of its weights."""
+    """:func:`q_values` on a weighed level, given the kernel's view of its weights (None: no samples yet)."""
+    if weights is None:  # every action at the bound
+        q = info.rewards + gamma * optimistic
+        return q, q, _NONE_SUPPORTED[q.size]
     den, num, cov, pre = kernel.weighted_sums(s, info, weights)
     has = den > 0
     # the mean where supported, the bound where not

@@ -55,18 +55,6 @@ from .params import HypeParams
 from .store import EpisodeStore
 
 
-class _Falses(dict):
-    """n -> a read-only all-False mask of length n, made once per length."""
-
-    def __missing__(self, n):
-        self[n] = out = np.zeros(n, dtype=bool)
-        out.flags.writeable = False
-        return out
-
-
-_NONE_SUPPORTED = _Falses()
-
-
 @dataclass
 class PlanResult:
     """One decision: per-action root estimates (keys are action indices)."""
@@ -221,14 +209,11 @@ class HypePlanner:
                 acts = info.actions
                 if acts.size == 0:
                     raise SolverError("hype: no action is applicable in a reachable non-terminal state")
-                if d == 1:  # one step to go: exact
+                if d == 1:  # one step to go: exact (q_values without its level lookups)
                     q_r = q_f = info.rewards
                     sup = None
-                elif counts[d] == 0:  # nothing stored yet: every action at the bound
-                    q_r = q_f = info.rewards + gamma * bounds[d - 1]
-                    sup = _NONE_SUPPORTED[q_r.size]
                 else:
-                    q_r, q_f, sup = estimate(kernel, views[d], s, info, gamma, bounds[d - 1])
+                    q_r, q_f, sup = estimate(kernel, views[d] if counts[d] else None, s, info, gamma, bounds[d - 1])
                 # small arrays: the choice is cheaper on Python lists
                 ql = (q_f if select_filled else q_r).tolist()
                 qbl = ql if select_filled == backup_filled else (q_f if backup_filled else q_r).tolist()
