@@ -279,10 +279,6 @@ class Level:
     def capacity(self) -> int:
         return self.store.capacity
 
-    @property
-    def weighed(self) -> bool:
-        return self.depth >= 2
-
     src = property(lambda self: self.store.src[self.depth])
     dst = property(lambda self: self.store.dst[self.depth])
     act = property(lambda self: self.store.act[self.depth])
