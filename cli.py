@@ -178,8 +178,8 @@ def compile_cmd(model, instance, copts, max_states, as_json, output,
     """Compile MODEL (and an RDDL INSTANCE) to the grounded MDP; report its size."""
     from .compiler import compile_file
     from .compiler.explain import frame_axiom_report
-    from .compiler.flatten import DEFAULT_MAX_STATES, build_flat
-    from .compiler.ir_json import dumps
+    from .compiler.mdp.flatten import DEFAULT_MAX_STATES, build_flat
+    from .compiler.ir.json_form import dumps
     from .errors import LimitError
 
     t0 = time.perf_counter()
@@ -312,7 +312,7 @@ def solve_cmd(model, instance, copts, max_states, backend, horizon, discount,
     """Choose the best action at MODEL's initial (observed) state."""
     from .backends import Problem, get_backend
     from .compiler import compile_file
-    from .compiler.flatten import DEFAULT_MAX_STATES
+    from .compiler.mdp.flatten import DEFAULT_MAX_STATES
 
     chosen = get_backend(backend)
     given = sorted(k for k, v in hype.items() if v is not None)
@@ -377,7 +377,7 @@ def compare_cmd(model, instance, copts, max_states, horizon, discount, episodes,
     from .backends import Problem
     from .backends.hype_mc.compare import compare
     from .compiler import compile_file
-    from .compiler.flatten import DEFAULT_MAX_STATES
+    from .compiler.mdp.flatten import DEFAULT_MAX_STATES
 
     compiled = compile_file(model, instance, copts)
     _notes(compiled, copts.verbose)
@@ -420,9 +420,9 @@ def simulate_cmd(model, instance, copts, max_states, policy, episodes, seed, hor
     import numpy as np
 
     from .backends import Problem, SolveSettings, resolve_horizon_discount
-    from .backends.simulator import RandomPolicy, Simulator, vi_policy
+    from .compiler.mdp.simulator import RandomPolicy, Simulator, vi_policy
     from .compiler import compile_file
-    from .compiler.flatten import DEFAULT_MAX_STATES
+    from .compiler.mdp.flatten import DEFAULT_MAX_STATES
 
     compiled = compile_file(model, instance, copts)
     _notes(compiled, copts.verbose)

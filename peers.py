@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from .compiler.flatten import FlatModel
+from .compiler.mdp.flatten import FlatModel
 
 #: ``Embedding.choice_action`` of a terminal state's pay-out and of the sink's loop
 NO_ACTION = -1

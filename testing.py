@@ -16,9 +16,9 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from .compiler.expr import TRUE, And, Arith, Call, Cmp, Const, Layer, Not, Or, Ref, conj, eq
-from .compiler.flatten import FlatModel
-from .compiler.ir import (
+from .compiler.ir.expr import TRUE, And, Arith, Call, Cmp, Const, Layer, Not, Or, Ref, conj, eq
+from .compiler.mdp.flatten import FlatModel
+from .compiler.ir.model import (
     CPD,
     Action,
     Categorical,
@@ -93,7 +93,7 @@ def random_flat(n_states: int, n_actions: int = 10, n_succ: int = 5, seed: int =
     Some states are terminal (state 0 never is); in a non-terminal state each
     action but action 0 is inapplicable with probability ``inapplicable_fraction``.
     Inapplicable and terminal pairs have empty rows and zero reward, as
-    :func:`~symbio.compiler.flatten.build_flat` leaves them.
+    :func:`~symbio.compiler.mdp.flatten.build_flat` leaves them.
     """
     rng = np.random.default_rng(seed)
     rows = n_states * n_actions

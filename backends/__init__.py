@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Protocol
 
-from ..compiler.flatten import DEFAULT_MAX_STATES, FlatModel, build_flat
-from ..compiler.ir import Model
+from ..compiler.mdp.flatten import DEFAULT_MAX_STATES, FlatModel, build_flat
+from ..compiler.ir.model import Model
 from ..errors import UsageError
 
 

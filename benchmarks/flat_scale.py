@@ -23,8 +23,8 @@ from memstat import reset_peak, status_kib  # benchmarks/ is on the path of its 
 
 
 def main() -> None:
-    from symbio.compiler.flatten import build_flat
-    from symbio.compiler.validate import validate
+    from symbio.compiler.mdp.flatten import build_flat
+    from symbio.compiler.ir.validate import validate
     from symbio.testing import service_robot
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])

@@ -4,7 +4,7 @@
     python benchmarks/ir_digest.py --check benchmarks/ir_digests.json   # compare
 
 A refactoring that must not change behaviour (moving modules, new hand-offs
-between phases) is checked by recording the SHA-256 of ``ir_json.dumps`` of
+between phases) is checked by recording the SHA-256 of ``json_form.dumps`` of
 every model before and comparing after: byte-identical IR, or the names of
 the cases that differ. The cases: every DDC domain in ``domains/ddc`` alone
 and with each of its case-study observation files, a few option variants
@@ -30,10 +30,7 @@ import time
 from symbio.compiler import CompileOptions, compile_file
 from symbio.errors import SymbioError
 
-try:  # the IR's JSON form, wherever the layout keeps it
-    from symbio.compiler.ir import dumps
-except ImportError:  # pragma: no cover - the flat layout before the ir package
-    from symbio.compiler.ir_json import dumps
+from symbio.compiler.ir.json_form import dumps
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(HERE)

@@ -41,7 +41,7 @@ def corpus_files(domain: str, number: int) -> tuple[str, str]:
 
 
 def ours(dom: str, inst: str, runs: int, episodes: int, seed: int):
-    from symbio.backends.simulator import RandomPolicy, Simulator
+    from symbio.compiler.mdp.simulator import RandomPolicy, Simulator
     from symbio.compiler import compile_file
 
     compile_times, rates = [], []

@@ -12,9 +12,9 @@ import os
 from dataclasses import dataclass, field
 
 from ..errors import Location, ParseError, UsageError
-from .ir import Model
+from .ir.model import Model
 from .timers import phase
-from .validate import validate
+from .ir.validate import validate
 
 LANGUAGES = ("ddc", "rddl", "ir")
 _EXTENSIONS = {".pl": "ddc", ".ddc": "ddc", ".pro": "ddc", ".rddl": "rddl", ".json": "ir"}
@@ -82,16 +82,16 @@ def compile_file(path: str, instance: str | None = None, options: CompileOptions
     if language == "ir":
         if instance is not None:
             raise UsageError("an IR file takes no instance file")
-        from .ir_json import loads
+        from .ir.json_form import loads
 
         with phase(timings, "read"):
             model = loads(_read_text(path), path)
     elif language == "ddc":
-        from .ddc import compile_ddc
+        from .ddc.frontend import compile_ddc
 
         model, notes, warnings = compile_ddc(path, options, timings)
     else:
-        from .rddl import compile_rddl
+        from .rddl.frontend import compile_rddl
 
         model, notes = compile_rddl(path, instance, options, timings)
     with phase(timings, "validate"):

@@ -9,9 +9,9 @@ for which it applied in some reachable state (with the number of branches).
 
 from __future__ import annotations
 
-from .expr import TRUE
-from .flatten import FlatModel, specialize_cpd
-from .terms import format_value
+from .ir.expr import TRUE
+from .mdp.flatten import FlatModel, specialize_cpd
+from .ir.values import format_value
 
 
 def frame_axiom_report(model, flat: FlatModel | None = None) -> list[dict]:

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from symbio.compiler.expr import TRUE, And, Const, Layer, Ref, eq
-from symbio.compiler.ir import (
+from symbio.compiler.ir.expr import TRUE, And, Const, Layer, Ref, eq
+from symbio.compiler.ir.model import (
     CPD,
     Action,
     Categorical,

@@ -7,7 +7,7 @@ import os
 import stat
 
 from symbio.cli import cli
-from symbio.compiler import ir_json
+from symbio.compiler.ir import json_form as ir_json
 
 from models import corridor
 

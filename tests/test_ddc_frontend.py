@@ -11,8 +11,8 @@ import pytest
 from symbio.backends import Problem, SolveSettings, get_backend
 from symbio.cli import cli
 from symbio.compiler import CompileOptions, compile_file
-from symbio.compiler.flatten import build_flat
-from symbio.compiler.ir import DefaultKind
+from symbio.compiler.mdp.flatten import build_flat
+from symbio.compiler.ir.model import DefaultKind
 from symbio.errors import GroundingError
 
 from ddc_cases import DDC, SCENARIOS, compile_case

@@ -7,7 +7,7 @@ import os
 import pytest
 
 from symbio.compiler import CompileOptions, compile_file
-from symbio.compiler.ir_json import dumps
+from symbio.compiler.ir.json_form import dumps
 
 from ddc_cases import DDC, PAPER, SCENARIOS, compile_case
 

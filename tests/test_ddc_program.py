@@ -6,7 +6,7 @@ import os
 
 import pytest
 
-from symbio.compiler.ddc_program import (
+from symbio.compiler.ddc.program import (
     TRUE,
     BuiltinDecl,
     DetClause,
@@ -23,8 +23,8 @@ from symbio.compiler.ddc_program import (
     split_clause,
     split_time,
 )
-from symbio.compiler.prolog_reader import read_term
-from symbio.compiler.prolog_terms import Atom, Number, Struct, Var
+from symbio.compiler.ddc.prolog.reader import read_term
+from symbio.compiler.ddc.prolog.terms import Atom, Number, Struct, Var
 from symbio.errors import Location, ParseError, UsageError
 
 DATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "reader")

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import pytest
 
-from symbio.compiler.flatten import build_flat
-from symbio.compiler.ir import UNDEF
-from symbio.compiler.terms import format_value
+from symbio.compiler.mdp.flatten import build_flat
+from symbio.compiler.ir.model import UNDEF
+from symbio.compiler.ir.values import format_value
 
 from ddc_cases import PAPER, compile_case
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from symbio.backends.value_iteration import discounted, finite_horizon
-from symbio.compiler.flatten import build_flat
+from symbio.compiler.mdp.flatten import build_flat
 from symbio.errors import LimitError
 from symbio.testing import random_model
 

@@ -13,7 +13,7 @@ from symbio.backends.hype_mc.estimator import q_values, root_estimate
 from symbio.backends.hype_mc.store import Level
 from symbio.backends.value_iteration import finite_horizon
 from symbio.cli import cli
-from symbio.compiler import ir_json
+from symbio.compiler.ir import json_form as ir_json
 from symbio.errors import UsageError
 from symbio.testing import random_model
 
@@ -163,7 +163,7 @@ def test_depth_one_is_the_expected_reward_exactly():
 def test_a_terminal_root_pays_its_reward_and_takes_no_action():
     from dataclasses import replace
 
-    from symbio.compiler.ir import InitialState
+    from symbio.compiler.ir.model import InitialState
 
     at_goal = replace(corridor(horizon=3), initial=(InitialState(1.0, ("goal",)),))
     d, v = _solve(at_goal, episodes=5), _vi(at_goal)
@@ -203,7 +203,7 @@ def test_the_factored_fallback_answers_like_the_flat_path():
 def test_stored_episodes_carry_over_to_the_next_root():
     from dataclasses import replace
 
-    from symbio.compiler.ir import InitialState
+    from symbio.compiler.ir.model import InitialState
 
     first = mission_model(**MISSION_STATES["kitchen step 2"])
     # the observed outcome of asking lynda: she is asked (a successor the first call sampled)

@@ -17,8 +17,8 @@ the actions value iteration picks in the paper's situations).
 
 from __future__ import annotations
 
-from symbio.compiler.expr import TRUE, Cmp, Const, Layer, Ref, conj, eq
-from symbio.compiler.ir import (
+from symbio.compiler.ir.expr import TRUE, Cmp, Const, Layer, Ref, conj, eq
+from symbio.compiler.ir.model import (
     CPD,
     Action,
     Categorical,
@@ -34,7 +34,7 @@ from symbio.compiler.ir import (
     Variable,
     VarType,
 )
-from symbio.compiler.terms import Compound
+from symbio.compiler.ir.values import Compound
 
 BASE_REGIONS = ("sofa", "bed", "kitchen_table")
 BASE_PERSONS = ("robert", "lynda", "melanie")
@@ -165,7 +165,7 @@ MISSION_STATES = {
 
 def test_mission_validates_and_enumerates():
     from symbio.backends import Problem
-    from symbio.compiler.validate import validate
+    from symbio.compiler.ir.validate import validate
 
     m = mission_model()
     validate(m)

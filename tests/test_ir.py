@@ -6,11 +6,11 @@ import dataclasses
 
 import pytest
 
-from symbio.compiler import ir_json
-from symbio.compiler.expr import TRUE, Const, Layer, Ref, eq
-from symbio.compiler.ir import CPD, UNDEF, Categorical, Default, DefaultKind, InitialState, Outcome, Rule
-from symbio.compiler.terms import Compound, format_value, tuple_term
-from symbio.compiler.validate import validate
+from symbio.compiler.ir import json_form as ir_json
+from symbio.compiler.ir.expr import TRUE, Const, Layer, Ref, eq
+from symbio.compiler.ir.model import CPD, UNDEF, Categorical, Default, DefaultKind, InitialState, Outcome, Rule
+from symbio.compiler.ir.values import Compound, format_value, tuple_term
+from symbio.compiler.ir.validate import validate
 from symbio.errors import Location, ModelError
 from symbio.testing import random_model
 
@@ -88,7 +88,7 @@ def test_validator_requires_a_complete_initial_state_and_an_applicable_action():
 
 
 def test_persist_is_not_allowed_for_an_intermediate():
-    from symbio.compiler.ir import Variable, VarType
+    from symbio.compiler.ir.model import Variable, VarType
 
     m = corridor()
     m = dataclasses.replace(

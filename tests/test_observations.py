@@ -6,9 +6,9 @@ import os
 
 import pytest
 
-from symbio.compiler.observations import Observation, detect_format, parse_observations, read_observations
-from symbio.compiler.prolog_reader import read_term
-from symbio.compiler.prolog_terms import Atom, Number, String, Struct
+from symbio.compiler.ddc.observations import Observation, detect_format, parse_observations, read_observations
+from symbio.compiler.ddc.prolog.reader import read_term
+from symbio.compiler.ddc.prolog.terms import Atom, Number, String, Struct
 from symbio.errors import Location, ParseError, UsageError
 
 DATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "reader", "observations")
@@ -21,7 +21,7 @@ def t(text: str):
 
 
 def pairs(observations) -> list[tuple[str, str]]:
-    from symbio.compiler.prolog_terms import to_text
+    from symbio.compiler.ddc.prolog.terms import to_text
 
     return [(to_text(o.key), to_text(o.value)) for o in observations]
 

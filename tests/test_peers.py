@@ -16,8 +16,8 @@ import pytest
 
 from symbio import peers
 from symbio.backends.value_iteration import discounted, finite_horizon
-from symbio.compiler import ir_json
-from symbio.compiler.flatten import build_flat
+from symbio.compiler.ir import json_form as ir_json
+from symbio.compiler.mdp.flatten import build_flat
 from symbio.testing import random_flat, random_model
 
 from models import corridor

@@ -14,7 +14,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from symbio.compiler.prolog_reader import (
+from symbio.compiler.ddc.prolog.reader import (
     OperatorTable,
     ReadClause,
     TermReader,
@@ -22,7 +22,7 @@ from symbio.compiler.prolog_reader import (
     read_terms,
     tokenize,
 )
-from symbio.compiler.prolog_terms import Atom, Number, String, Struct, Term, Var, conjuncts, make_list
+from symbio.compiler.ddc.prolog.terms import Atom, Number, String, Struct, Term, Var, conjuncts, make_list
 from symbio.errors import Location, ParseError
 
 DATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "reader")
@@ -456,6 +456,6 @@ _terms = st.recursive(
 @settings(max_examples=300, deadline=None)
 @given(_terms)
 def test_to_text_reads_back(term):
-    from symbio.compiler.prolog_terms import to_text
+    from symbio.compiler.ddc.prolog.terms import to_text
 
     assert read_term("w(" + to_text(term) + ")", "r") == Struct("w", (term,))

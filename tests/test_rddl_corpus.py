@@ -15,7 +15,7 @@ import re
 import pytest
 
 from symbio.compiler import compile_file
-from symbio.compiler.ir_json import dumps
+from symbio.compiler.ir.json_form import dumps
 from symbio.errors import LimitError
 
 DOMAINS = {

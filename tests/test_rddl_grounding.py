@@ -9,12 +9,12 @@ import textwrap
 import numpy as np
 import pytest
 
-from symbio.backends.sampler import FactoredSampler
+from symbio.compiler.mdp.sampler import FactoredSampler
 from symbio.backends.value_iteration import finite_horizon
 from symbio.compiler import CompileOptions, compile_file
-from symbio.compiler.flatten import build_flat
-from symbio.compiler.ir import DefaultKind, RewardMode, VarType
-from symbio.compiler.terms import format_value
+from symbio.compiler.mdp.flatten import build_flat
+from symbio.compiler.ir.model import DefaultKind, RewardMode, VarType
+from symbio.compiler.ir.values import format_value
 from symbio.errors import GroundingError, LimitError
 
 

@@ -25,9 +25,9 @@ import io
 import numpy as np
 import pytest
 
-from symbio.backends.sampler import FactoredSampler
+from symbio.compiler.mdp.sampler import FactoredSampler
 from symbio.compiler import compile_file
-from symbio.compiler.terms import Compound
+from symbio.compiler.ir.values import Compound
 
 from test_rddl_corpus import CASES, instance
 

@@ -11,7 +11,7 @@ import textwrap
 import pytest
 
 from symbio.compiler import compile_file
-from symbio.compiler import rddl_read
+from symbio.compiler.rddl import read as rddl_read
 from symbio.errors import GroundingError, ParseError
 
 from test_rddl_corpus import instance

@@ -7,8 +7,8 @@ import os
 import numpy as np
 import pytest
 
-from symbio.backends.sampler import FactoredSampler
-from symbio.compiler.flatten import build_flat
+from symbio.compiler.mdp.sampler import FactoredSampler
+from symbio.compiler.mdp.flatten import build_flat
 from symbio.testing import random_model
 
 from models import corridor
@@ -73,7 +73,8 @@ def _outcome_map(r, k, p):
                                     "rddl:IPPC2018/ChromaticDice", "rddl:IPPC2011/SysAdmin"])
 def test_tabulated_and_memoised_cpds_give_the_decision_lists_outcomes(source, monkeypatch):
     """A CPD's table (built up front, or filled as rows meet it) answers as its rules would."""
-    from symbio.compiler import CompileOptions, compile_file, evaluate
+    from symbio.compiler import CompileOptions, compile_file
+    from symbio.compiler.mdp import evaluate
 
     kind, name = source.split(":")
     if kind == "ddc":

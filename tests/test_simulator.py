@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from symbio.backends import Problem
-from symbio.backends.simulator import RandomPolicy, Simulator, vi_policy
+from symbio.compiler.mdp.simulator import RandomPolicy, Simulator, vi_policy
 from symbio.compiler import compile_file
 from symbio.testing import random_model
 
@@ -89,7 +89,7 @@ def test_simulate_cli_json_contract_and_seeds(runner):
 
 def test_simulate_needs_a_finite_horizon(runner, tmp_path):
     from symbio.cli import cli
-    from symbio.compiler.ir_json import dumps
+    from symbio.compiler.ir.json_form import dumps
 
     path = tmp_path / "c.json"
     path.write_text(dumps(corridor(horizon=None, discount=0.9)))

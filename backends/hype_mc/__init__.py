@@ -23,7 +23,7 @@ import time
 import numpy as np
 
 from .. import Decision, Problem, SolveSettings
-from ...compiler.flatten import build_flat
+from ...compiler.mdp.flatten import build_flat
 from ...errors import LimitError
 from .kernels import FactoredKernel, FlatKernel, flat_kernel
 from .params import DEFAULT_DEPTH, HypeParams
@@ -132,7 +132,7 @@ class HypeBackend:
 
 
 def _initial_rows(model) -> np.ndarray:
-    from ...compiler.ir import UNDEF
+    from ...compiler.ir.model import UNDEF
 
     return np.array(
         [[len(v.domain) if x is UNDEF else v.domain.index(x) for v, x in zip(model.state_vars, init.values)]

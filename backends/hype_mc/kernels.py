@@ -27,11 +27,11 @@ import weakref
 
 import numpy as np
 
-from ...compiler.evaluate import full, runs
-from ...compiler.expr import Layer, refs
-from ...compiler.flatten import FlatModel
-from ...compiler.ir import Model, RewardMode
-from ..sampler import FactoredSampler
+from ...compiler.mdp.evaluate import full, runs
+from ...compiler.ir.expr import Layer, refs
+from ...compiler.mdp.flatten import FlatModel
+from ...compiler.ir.model import Model, RewardMode
+from ...compiler.mdp.sampler import FactoredSampler
 
 _RANDOM_BLOCK = 4096
 
@@ -500,7 +500,7 @@ def _reward_closure(model: Model) -> tuple[set[int], set[int]]:
 
 def _bound(reward) -> float | None:
     """The largest value a reward can pay, when its term values are constants."""
-    from ...compiler.expr import Const
+    from ...compiler.ir.expr import Const
 
     values = []
     for t in reward.terms:
@@ -516,6 +516,6 @@ def _bound(reward) -> float | None:
 
 def _may_match_none(reward) -> bool:
     """First-match rewards pay 0 when no term holds; a final ``true`` term rules that out."""
-    from ...compiler.expr import TRUE
+    from ...compiler.ir.expr import TRUE
 
     return not reward.terms or reward.terms[-1].condition != TRUE

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from ...compiler.flatten import FlatModel
+from ...compiler.mdp.flatten import FlatModel
 from ...errors import SolverError
 
 try:  # the in-place kernel behind ``csr_matrix @ vector``; y += A @ x

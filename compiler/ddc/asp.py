@@ -1,0 +1,665 @@
+"""The relaxed-reachability grounding of DDC clauses in ASP, solved by clingo.
+
+The static knowledge base and the static parts of the timed clauses become
+an ASP program; value tests become ``symbio_val(X, V)``, action tests
+``symbio_act(A)``, observations ``symbio_obs(K, V)``, and every timed clause
+(one rule per disjunctive path of its body) derives ``symbio_inst(R, P,
+(Vars))`` for each of its ground instances and, from them, the values and
+actions it makes reachable. The program is stratified, so grounding alone
+computes its unique answer set: the fixpoint, as Fast Downward's Datalog
+reachability does. Negative value tests are left out (the relaxation); the
+lowering puts them back exactly.
+
+clingo returns sets; HYPE's first-match semantics needs Prolog's order, so
+each instance gets a rank: per literal of its path, the position of its
+ground instance among that literal's solutions (fact order, the Prolog order
+of a derived predicate's answers, list position, ...). What ASP cannot
+express (floats in arithmetic, ``findall``, if-then-else, cuts, partial
+lists) is left to the Python grounder; :class:`AspGrounder` says which
+clauses and why.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+from ...errors import GroundingError
+from .prolog.engine import Engine, Env, from_value, to_value
+from .ground import Instance, Reach
+from .rules import (
+    ADM,
+    NEXT,
+    PRIOR,
+    STEP,
+    ActionTest,
+    Body,
+    Disj,
+    Negation,
+    ObsTest,
+    StaticGoal,
+    TimedRule,
+    ValueTest,
+)
+from .prolog.terms import Atom, Number, String, Struct, Term, Var, list_items
+from ..ir.values import Compound, Value, sort_key
+
+
+class NotAsp(Exception):
+    """This construct has no ASP translation here (the reason is the message)."""
+
+
+_IDENT = re.compile(r"^[a-z][A-Za-z0-9_]*$")
+_RESERVED_WORDS = {"not", "inf", "sup"}
+_INT_LIMIT = 2**31 - 1
+
+
+def _quote(s: str) -> str:
+    return '"' + s.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+
+
+def _name_ok(name: str) -> bool:
+    return bool(_IDENT.match(name)) and not name.startswith("symbio_") and name not in _RESERVED_WORDS
+
+
+# --- terms ---------------------------------------------------------------------------
+
+
+class TermEncoder:
+    """Prolog terms <-> clingo terms; logic variables get ASP variable names."""
+
+    def __init__(self):
+        self.var_names: dict[str, str] = {}
+
+    def var(self, name: str) -> str:
+        v = self.var_names.get(name)
+        if v is None:
+            v = self.var_names[name] = f"V{len(self.var_names)}"
+        return v
+
+    def term(self, t: Term) -> str:
+        if isinstance(t, Var):
+            return self.var(t.name)
+        if isinstance(t, Atom):
+            return t.name if _name_ok(t.name) else f"symbio_a({_quote(t.name)})"
+        if isinstance(t, Number):
+            if isinstance(t.value, float):
+                return f"symbio_f({_quote(repr(t.value))})"
+            if abs(t.value) <= _INT_LIMIT:
+                return str(t.value)
+            return f"symbio_i({_quote(str(t.value))})"
+        if isinstance(t, String):
+            return f"symbio_s({_quote(t.value)})"
+        if isinstance(t, Struct):
+            args = ",".join(self.term(a) for a in t.args)
+            if _name_ok(t.functor):
+                return f"{t.functor}({args})"
+            return f"symbio_c({_quote(t.functor)},{args})"
+        raise NotAsp(f"cannot encode {t!r}")
+
+    def value(self, v: Value) -> str:
+        return self.term(from_value(v))
+
+
+def decode(sym) -> Value:
+    """A clingo symbol back as an IR value."""
+    import clingo
+
+    if sym.type == clingo.SymbolType.Number:
+        return sym.number
+    if sym.type == clingo.SymbolType.String:
+        return sym.string
+    name, args = sym.name, sym.arguments
+    if name == "symbio_a":
+        return args[0].string
+    if name == "symbio_f":
+        return float(args[0].string)
+    if name == "symbio_i":
+        return int(args[0].string)
+    if name == "symbio_s":
+        return args[0].string
+    if name == "symbio_c":
+        return Compound(args[0].string, tuple(decode(a) for a in args[1:]))
+    if not args:
+        return name
+    return Compound(name, tuple(decode(a) for a in args))
+
+
+# --- paths ------------------------------------------------------------------------------
+
+
+def paths(body: Body) -> list[tuple]:
+    """The disjunctive paths of a body: literals and ("choice", i) markers, in order."""
+    out: list[tuple] = [()]
+    for lit in body:
+        if isinstance(lit, Disj):
+            new = []
+            for prefix in out:
+                for i, alt in enumerate(lit.alternatives):
+                    for p in paths(alt):
+                        new.append(prefix + (("choice", i),) + p)
+            out = new
+        else:
+            out = [p + (lit,) for p in out]
+    return out
+
+
+def _positive_vars(t: Term, out: dict) -> None:
+    """Variables of ``t`` outside negations, findall and forall."""
+    stack = [t]
+    while stack:
+        x = stack.pop()
+        if isinstance(x, Var):
+            out.setdefault(x.name, None)
+        elif isinstance(x, Struct):
+            if x.functor in ("\\+", "not") and len(x.args) == 1:
+                continue
+            if x.functor in ("findall", "aggregate_all") and len(x.args) == 3:
+                stack.append(x.args[2])
+                continue
+            if x.functor == "forall" and len(x.args) == 2:
+                continue
+            stack.extend(reversed(x.args))
+
+
+def rule_variables(rule: TimedRule, path: tuple) -> list[str]:
+    names: dict = {}
+    _positive_vars(rule.head, names)
+    if rule.dist is not None:
+        _positive_vars(rule.dist, names)
+    for item in path:
+        if isinstance(item, StaticGoal):
+            _positive_vars(item.goal, names)
+        elif isinstance(item, ValueTest):
+            _positive_vars(item.var, names)
+            _positive_vars(item.value, names)
+        elif isinstance(item, ActionTest):
+            _positive_vars(item.action, names)
+        elif isinstance(item, ObsTest):
+            _positive_vars(item.key, names)
+            _positive_vars(item.value, names)
+    return list(names)
+
+
+# --- the static program -------------------------------------------------------------------
+
+_COMPARE = {"<": "<", ">": ">", "=<": "<=", ">=": ">=", "=:=": "=", "=\\=": "!="}
+_ARITH = {"+": "+", "-": "-", "*": "*", "//": "/", "rem": "\\", "**": "**"}
+
+
+class StaticEncoder:
+    """Encodes static goals; predicates ASP cannot express become Python facts."""
+
+    def __init__(self, engine: Engine, floats: bool):
+        self.engine = engine
+        self.floats = floats  # a float occurs somewhere: no arithmetic in ASP
+        self.rules: list[str] = []
+        self.done: dict[str, bool] = {}  # indicator -> encoded (True) / failed (False)
+        self.reasons: dict[str, str] = {}
+        self._aux = 0
+
+    def predicate(self, ind: str) -> None:
+        """Make ``ind`` available in ASP (rules or facts), or raise NotAsp."""
+        state = self.done.get(ind)
+        if state is True:
+            return
+        if state is False:
+            raise NotAsp(self.reasons[ind])
+        self.done[ind] = True  # optimistic, for recursion
+        clauses = self.engine.clauses.get(ind, [])
+        saved = len(self.rules)
+        try:
+            for head, body in clauses:
+                enc = TermEncoder()
+                for alt in _static_alternatives(body):
+                    lits = []
+                    for goal in alt:
+                        lits.extend(self.goal(goal, enc))
+                    _check_safe(head, alt, self.engine)
+                    head_s = enc.term(head)
+                    self.rules.append(f"{head_s} :- {', '.join(lits)}." if lits else f"{head_s}.")
+        except NotAsp as exc:
+            del self.rules[saved:]
+            # the Python engine can still list the predicate's answers
+            try:
+                facts = self._facts(ind)
+            except (NotAsp, GroundingError):
+                self.done[ind] = False
+                self.reasons[ind] = f"{ind}: {exc}"
+                raise NotAsp(self.reasons[ind]) from None
+            self.rules.extend(facts)
+
+    def _facts(self, ind: str) -> list[str]:
+        name, arity = ind.rsplit("/", 1)
+        goal: Term = Struct(name, tuple(Var(f"_F{i}") for i in range(int(arity)))) if int(arity) else Atom(name)
+        out = []
+        enc = TermEncoder()
+        for ans in self.engine.answers(goal, limit=200_000):
+            from .prolog.engine import is_ground
+
+            if not is_ground(ans, Env()):
+                raise NotAsp(f"{ind} has non-ground answers")
+            out.append(f"{enc.term(ans)}.")
+        if not out:
+            out.append(f"#defined {name}/{arity}.")
+        return out
+
+    def goal(self, goal: Term, enc: TermEncoder) -> list[str]:
+        """ASP body literals for one static goal."""
+        if isinstance(goal, Atom):
+            if goal.name == "true":
+                return []
+            if goal.name in ("fail", "false"):
+                return ["#false"]
+            self._user(goal)
+            return [enc.term(goal)]
+        if not isinstance(goal, Struct):
+            raise NotAsp("a variable as a goal")
+        f, args = goal.functor, goal.args
+        ind = goal.indicator
+        if ind in ("\\+/1", "not/1"):
+            inner = args[0]
+            if isinstance(inner, Struct) and len(inner.args) == 2:
+                flipped = {"=": "!=", "==": "!=", "\\=": "=", "\\==": "="}.get(inner.functor)
+                if flipped:
+                    return [f"{enc.term(inner.args[0])} {flipped} {enc.term(inner.args[1])}"]
+            if isinstance(inner, (Atom, Struct)) and not _is_control(inner) and inner_ind(inner) not in self.engine.builtins:
+                self._user(inner)
+                return ["not " + enc.term(inner)]
+            # not of a compound goal: an auxiliary predicate over its shared variables
+            self._aux += 1
+            aux = f"symbio_neg{self._aux}"
+            shared = sorted({v for v in _vars(inner)})
+            sub = TermEncoder()
+            sub.var_names = dict(enc.var_names)
+            lits = []
+            alts = _static_alternatives(inner)
+            head = f"{aux}({','.join(sub.var(v) for v in shared)})" if shared else aux
+            for alt in alts:
+                check_bound(list(alt), set(), set(shared), self.engine)
+                lits = []
+                for g in alt:
+                    lits.extend(self.goal(g, sub))
+                self.rules.append(f"{head} :- {', '.join(lits)}." if lits else f"{head}.")
+            outer = f"{aux}({','.join(enc.var(v) for v in shared)})" if shared else aux
+            return ["not " + outer]
+        if ind in ("=/2", "==/2"):
+            return [f"{enc.term(args[0])} = {enc.term(args[1])}"]
+        if ind in ("\\=/2", "\\==/2", "dif/2"):
+            return [f"{enc.term(args[0])} != {enc.term(args[1])}"]
+        if f in _COMPARE and len(args) == 2:
+            self._no_floats(goal)
+            return [f"{self.arith(args[0], enc)} {_COMPARE[f]} {self.arith(args[1], enc)}"]
+        if ind == "is/2":
+            self._no_floats(goal)
+            return [f"{enc.term(args[0])} = {self.arith(args[1], enc)}"]
+        if ind == "between/3":
+            self._no_floats(goal)
+            return [f"{enc.term(args[2])} = {self.arith(args[0], enc)}..{self.arith(args[1], enc)}"]
+        if ind in ("member/2", "memberchk/2"):
+            items, tail = list_items(args[1])
+            if not (isinstance(tail, Atom) and tail.name == "[]"):
+                raise NotAsp("member/2 of a list that is not written out")
+            if ind == "memberchk/2":
+                raise NotAsp("memberchk/2 commits to the first match")
+            if not items:
+                return ["#false"]
+            return [f"{enc.term(args[0])} = ({';'.join(enc.term(i) for i in items)})"]
+        if _is_control(goal) or ind in self.engine.builtins:
+            raise NotAsp(f"{ind} has no ASP translation")
+        self._user(goal)
+        return [enc.term(goal)]
+
+    def _user(self, goal: Term) -> None:
+        ind = inner_ind(goal)
+        if ind not in self.engine.clauses:
+            raise NotAsp(f"unknown predicate {ind}")
+        self.predicate(ind)
+
+    def arith(self, t: Term, enc: TermEncoder) -> str:
+        if isinstance(t, Var):
+            return enc.term(t)
+        if isinstance(t, Number):
+            if isinstance(t.value, float) or abs(t.value) > _INT_LIMIT:
+                raise NotAsp("a float or a big integer in arithmetic")
+            return str(t.value)
+        if isinstance(t, Struct) and len(t.args) == 2 and t.functor in _ARITH:
+            return f"({self.arith(t.args[0], enc)} {_ARITH[t.functor]} {self.arith(t.args[1], enc)})"
+        if isinstance(t, Struct) and len(t.args) == 1 and t.functor == "-":
+            return f"(-{self.arith(t.args[0], enc)})"
+        if isinstance(t, Struct) and len(t.args) == 1 and t.functor == "abs":
+            return f"|{self.arith(t.args[0], enc)}|"
+        raise NotAsp(f"the arithmetic of {t} has no ASP translation")
+
+    def _no_floats(self, goal: Term) -> None:
+        if self.floats:
+            raise NotAsp("arithmetic in a program with floats (ASP has integers only)")
+
+
+def inner_ind(t: Term) -> str:
+    return f"{t.name}/0" if isinstance(t, Atom) else t.indicator
+
+
+def _is_control(t: Term) -> bool:
+    return isinstance(t, Struct) and t.indicator in {
+        ",/2", ";/2", "->/2", "*->/2", "findall/3", "forall/2", "aggregate_all/3", "call/1", "once/1", "ignore/1",
+    } or isinstance(t, Atom) and t.name == "!"
+
+
+def _vars(t: Term) -> list[str]:
+    out: dict = {}
+    stack = [t]
+    while stack:
+        x = stack.pop()
+        if isinstance(x, Var):
+            out.setdefault(x.name, None)
+        elif isinstance(x, Struct):
+            stack.extend(x.args)
+    return list(out)
+
+
+def _static_alternatives(body: Term) -> list[list[Term]]:
+    """The disjunctive alternatives of a static body (``;`` split, ``,`` flattened)."""
+    if isinstance(body, Struct) and body.functor == "," and len(body.args) == 2:
+        return [a + b for a in _static_alternatives(body.args[0]) for b in _static_alternatives(body.args[1])]
+    if isinstance(body, Struct) and body.functor == ";" and len(body.args) == 2:
+        if isinstance(body.args[0], Struct) and body.args[0].functor in ("->", "*->"):
+            raise NotAsp("if-then-else")
+        return _static_alternatives(body.args[0]) + _static_alternatives(body.args[1])
+    if isinstance(body, Struct) and body.functor in ("->", "*->"):
+        raise NotAsp("if-then-else")
+    if isinstance(body, Atom) and body.name == "!":
+        raise NotAsp("a cut")
+    return [[body]]
+
+
+def _binds(goal: Term, bound: set, engine: Engine) -> bool:
+    """Add what ``goal`` binds in ASP to ``bound``; True when something changed."""
+    before = len(bound)
+    if isinstance(goal, Atom):
+        return False
+    if not isinstance(goal, Struct):
+        return False
+    ind, args = goal.indicator, goal.args
+    vs = lambda t: set(_vars(t))  # noqa: E731
+    if ind in ("=/2", "==/2"):
+        if vs(args[0]) <= bound:
+            bound |= vs(args[1])
+        elif vs(args[1]) <= bound:
+            bound |= vs(args[0])
+    elif ind == "is/2":
+        if vs(args[1]) <= bound:
+            bound |= vs(args[0])
+    elif ind == "between/3":
+        if vs(args[0]) | vs(args[1]) <= bound:
+            bound |= vs(args[2])
+    elif ind == "member/2":
+        if vs(args[1]) <= bound:
+            bound |= vs(args[0])
+        elif vs(args[0]) <= bound:
+            bound |= vs(args[1])
+    elif ind in engine.clauses:
+        bound |= vs(goal)
+    return len(bound) != before
+
+
+def check_bound(goals: list[Term], bound: set, needed: set, engine: Engine) -> None:
+    """ASP safety: every needed variable, and every variable of a test, gets bound."""
+    changed = True
+    while changed:
+        changed = False
+        for g in goals:
+            changed |= _binds(g, bound, engine)
+    for g in goals:
+        if isinstance(g, Struct) and g.indicator not in engine.clauses and not (
+            g.indicator in ("=/2", "==/2", "is/2", "between/3", "member/2")
+        ):
+            needed = needed | set(_vars(g))  # tests need all their variables bound
+    missing = needed - bound
+    if missing:
+        name = sorted(missing)[0].split("#")[0].split("~")[0]
+        raise NotAsp(f"the variable {name} is not bound the way ASP needs")
+
+
+def _check_safe(head: Term, alt, engine: Engine) -> None:
+    check_bound(list(alt), set(), set(_vars(head)), engine)
+
+
+# --- the timed rules ------------------------------------------------------------------------
+
+
+@dataclass
+class _Encoded:
+    rule_id: int
+    path_id: int
+    path: tuple
+    variables: list[str]
+
+
+class AspGrounder:
+    """Grounds the ASP-expressible rules; ``python`` lists the others with reasons."""
+
+    def __init__(self, engine: Engine, rules: list[TimedRule], floats: bool):
+        self.engine = engine
+        self.static = StaticEncoder(engine, floats)
+        self.timed: list[str] = []
+        self.encoded: dict[tuple[int, int], _Encoded] = {}
+        self.python: dict[int, str] = {}
+        self.asp_ids: list[int] = []
+        self.wants: list = []  # (want id, value test) for the variables bodies test
+        self.wanted: dict = {}
+        self._rank_cache: dict[str, dict] = {}
+        self._keys: dict = {}
+        for rid, rule in enumerate(rules):
+            try:
+                lines = self._encode_rule(rid, rule)
+            except NotAsp as exc:
+                self.python[rid] = str(exc)
+                continue
+            self.timed.extend(lines)
+            self.asp_ids.append(rid)
+
+    def _encode_rule(self, rid: int, rule: TimedRule) -> list[str]:
+        lines = []
+        for pid, path in enumerate(paths(rule.body)):
+            enc = TermEncoder()
+            lits = []
+            prefix_goals, prefix_bound = [], set()
+            for item in path:
+                if isinstance(item, tuple):
+                    continue
+                if isinstance(item, StaticGoal):
+                    lits.extend(self.static.goal(item.goal, enc))
+                    prefix_goals.append(item.goal)
+                elif isinstance(item, ValueTest):
+                    self._want(item, list(lits), prefix_goals, prefix_bound, enc, lines)
+                    lits.append(f"symbio_val({enc.term(item.var)},{enc.term(item.value)})")
+                    prefix_bound |= set(_vars(item.var)) | set(_vars(item.value))
+                elif isinstance(item, ActionTest):
+                    lits.append(f"symbio_act({enc.term(item.action)})")
+                    prefix_bound |= set(_vars(item.action))
+                elif isinstance(item, ObsTest):
+                    lits.append(f"symbio_obs({enc.term(item.key)},{enc.term(item.value)})")
+                    prefix_bound |= set(_vars(item.key)) | set(_vars(item.value))
+                elif isinstance(item, Negation):
+                    continue  # relaxed
+            variables = rule_variables(rule, path)
+            self._check_bound(rule, path, variables)
+            tup = "(" + ",".join(enc.var(v) for v in variables) + ("," if len(variables) == 1 else "") + ")"
+            inst = f"symbio_inst({rid},{pid},{tup})"
+            body = ", ".join(lits)
+            lines.append(f"{inst} :- {body}." if body else f"{inst}.")
+            self.encoded[(rid, pid)] = _Encoded(rid, pid, path, variables)
+            # what the instance makes reachable
+            if rule.kind in (NEXT, STEP, PRIOR):
+                for v in self._outcomes(rule.dist, enc):
+                    lines.append(f"symbio_val({enc.term(rule.head)},{v}) :- {inst}.")
+            elif rule.kind == ADM:
+                lines.append(f"symbio_act({enc.term(rule.head)}) :- {inst}.")
+        return lines
+
+    def _want(self, test: ValueTest, lits, goals, bound, enc: TermEncoder, lines: list) -> None:
+        """``symbio_want(k, X)``: the ground variables this value test would read."""
+        needed = set(_vars(test.var))
+        for g in goals:
+            needed |= set(_vars(g))
+        try:
+            check_bound(list(goals), set(bound), needed, self.engine)
+        except NotAsp:
+            return  # the variable is not ground at this point: nothing to report
+        k = len(self.wants)
+        self.wants.append(test)
+        body = ", ".join(lits)
+        head = f"symbio_want({k},{enc.term(test.var)})"
+        lines.append(f"{head} :- {body}." if body else f"{head}.")
+
+    def _outcomes(self, dist: Term, enc: TermEncoder) -> list[str]:
+        if isinstance(dist, Struct) and dist.functor == "val" and len(dist.args) == 1:
+            return [enc.term(dist.args[0])]
+        if isinstance(dist, Struct) and dist.functor in ("finite", "uniform") and len(dist.args) == 1:
+            items, tail = list_items(dist.args[0])
+            if not (isinstance(tail, Atom) and tail.name == "[]"):
+                raise NotAsp("a distribution over a list computed by the body")
+            out = []
+            for item in items:
+                if dist.functor == "finite":
+                    if not (isinstance(item, Struct) and item.functor == ":" and len(item.args) == 2):
+                        raise NotAsp("a finite/1 item that is not Weight:Value")
+                    if isinstance(item.args[0], Number) and item.args[0].value == 0:
+                        continue
+                    item = item.args[1]
+                out.append(enc.term(item))
+            return out
+        if isinstance(dist, Struct) and dist.functor in ("bool", "bernoulli"):
+            return ["true", "false"]
+        raise NotAsp("a distribution ASP cannot list")
+
+    def _check_bound(self, rule: TimedRule, path: tuple, variables: list[str]) -> None:
+        bound: set = set()
+        goals = []
+        for item in path:
+            if isinstance(item, StaticGoal):
+                goals.append(item.goal)
+            elif isinstance(item, ValueTest):
+                bound |= set(_vars(item.var)) | set(_vars(item.value))
+            elif isinstance(item, ActionTest):
+                bound |= set(_vars(item.action))
+            elif isinstance(item, ObsTest):
+                bound |= set(_vars(item.key)) | set(_vars(item.value))
+        check_bound(goals, bound, set(variables), self.engine)
+
+    # -- solving -------------------------------------------------------------------
+
+    def program(self, reach: Reach) -> str:
+        enc = TermEncoder()
+        facts = []
+        for var, values in reach.values.items():
+            for v in values:
+                facts.append(f"symbio_val({enc.value(var)},{enc.value(v)}).")
+        for a in reach.actions:
+            facts.append(f"symbio_act({enc.value(a)}).")
+        for k, v in reach.observations:
+            facts.append(f"symbio_obs({enc.value(k)},{enc.value(v)}).")
+        decl = ["#defined symbio_val/2.", "#defined symbio_act/1.", "#defined symbio_obs/2.",
+                "#defined symbio_inst/3.", "#defined symbio_want/2."]
+        return "\n".join(decl + self.static.rules + facts + self.timed) + "\n"
+
+    def solve(self, rules: list[TimedRule], rule_ids, reach: Reach, py) -> dict[int, list[Instance]]:
+        import clingo
+
+        text = self.program(reach)
+        messages: list[str] = []
+        ctl = clingo.Control(["--warn=none"], logger=lambda code, msg: messages.append(msg), message_limit=5)
+        try:
+            ctl.add("base", [], text)
+            ctl.ground([("base", [])])
+        except RuntimeError as exc:
+            detail = "; ".join(m.strip() for m in messages) or str(exc)
+            raise GroundingError(f"clingo could not ground the domain's ASP translation: {detail}") from None
+        found: dict[int, list[Instance]] = {rid: [] for rid in rule_ids}
+        for atom in ctl.symbolic_atoms.by_signature("symbio_val", 2):
+            reach.add_value(decode(atom.symbol.arguments[0]), decode(atom.symbol.arguments[1]))
+        for atom in ctl.symbolic_atoms.by_signature("symbio_act", 1):
+            reach.add_action(decode(atom.symbol.arguments[0]))
+        for atom in ctl.symbolic_atoms.by_signature("symbio_want", 2):
+            k, var = atom.symbol.arguments
+            self.wanted.setdefault(decode(var), self.wants[k.number].loc)
+        cache: dict = {}
+
+        def dec(sym):
+            v = cache.get(sym)
+            if v is None:
+                v = cache[sym] = decode(sym)
+            return v
+
+        paths_cache = {}
+        for atom in ctl.symbolic_atoms.by_signature("symbio_inst", 3):
+            rid, pid, tup = atom.symbol.arguments
+            key = (rid.number, pid.number)
+            info = self.encoded[key]
+            path = paths_cache.get(key)
+            if path is None:
+                path = paths_cache[key] = tuple(item for item in info.path if not isinstance(item, tuple))
+            values = dict(zip(info.variables, (dec(x) for x in tup.arguments)))
+            env = Env({name: from_value(v) for name, v in values.items()})
+            inst = Instance(rules[rid.number], env, path, (), values)
+            found[rid.number].append((self.rank(info.path, inst, reach), inst))
+        found = {
+            rid: [Instance(i.rule, i.env, i.path, r, i.values) for r, i in sorted(pairs, key=lambda x: x[0])]
+            for rid, pairs in found.items()
+        }
+        for insts in found.values():
+            insts.sort(key=lambda i: i.rank)
+        return found
+
+    # -- ranks: Prolog's order of the instances -----------------------------------------
+
+    def rank(self, path: tuple, inst: Instance, reach: Reach) -> tuple:
+        out = []
+        key = self._sort_key
+        for item in path:
+            if isinstance(item, tuple):
+                out.append(item[1])
+            elif isinstance(item, StaticGoal):
+                out.append(self._static_rank(inst.resolve(item.goal), inst.env))
+            elif isinstance(item, ValueTest):
+                out.append((key(inst.value_of(item.var)), key(inst.value_of(item.value))))
+            elif isinstance(item, ActionTest):
+                out.append(key(inst.value_of(item.action)))
+            elif isinstance(item, ObsTest):
+                pair = (inst.value_of(item.key), inst.value_of(item.value))
+                out.append(reach.observations.index(pair) if pair in reach.observations else 0)
+            else:
+                out.append(0)
+        return tuple(out)
+
+    def _sort_key(self, v: Value):
+        k = self._keys.get(v)
+        if k is None:
+            k = self._keys[v] = sort_key(v)
+        return k
+
+    def _static_rank(self, goal: Term, env: Env):
+        if isinstance(goal, Struct):
+            ind = goal.indicator
+            if ind == "member/2":
+                items, _ = list_items(goal.args[1])
+                x = to_value(goal.args[0])
+                for i, item in enumerate(items):
+                    if to_value(item) == x:
+                        return i
+                return 0
+            if ind == "between/3":
+                return to_value(goal.args[2]) - to_value(goal.args[0])
+        ind = inner_ind(goal) if isinstance(goal, (Atom, Struct)) else None
+        if ind is None or ind not in self.engine.clauses:
+            return 0
+        table = self._rank_cache.get(ind)
+        if table is None:
+            name, arity = ind.rsplit("/", 1)
+            general: Term = Struct(name, tuple(Var(f"_R{i}") for i in range(int(arity)))) if int(arity) else Atom(name)
+            table = {}
+            for i, ans in enumerate(self.engine.answers(general, limit=200_000)):
+                table.setdefault(to_value(ans), i)
+            self._rank_cache[ind] = table
+        return table.get(to_value(goal), 0)

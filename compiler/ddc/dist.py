@@ -1,0 +1,94 @@
+"""DDC distribution terms as finite (probability, value) lists.
+
+``val(V)``, ``finite([W1:V1, ...])`` (weights normalised, equal values
+merged), ``uniform([V1, ...])`` and ``bool(P)``/``bernoulli(P)`` are finite;
+the continuous distributions of DC parse but cannot be compiled to a finite
+model, and say so naming the clause.
+"""
+
+from __future__ import annotations
+
+from ...errors import GroundingError
+from .prolog.engine import Env, evaluate, is_ground, list_items, to_value
+from .prolog.terms import Struct, Term, to_text
+from ..ir.values import Value
+
+CONTINUOUS = {
+    "gaussian", "normal", "beta", "gamma", "poisson", "contUniform", "contuniform", "student", "exponential",
+    "laplace", "dirichlet", "indepGaussians", "logNormal", "lognormal", "uniform_real", "weibull", "cauchy",
+}
+
+
+def is_continuous(dist: Term) -> bool:
+    return isinstance(dist, Struct) and dist.functor in CONTINUOUS or (
+        isinstance(dist, Struct) and dist.functor == "uniform" and len(dist.args) == 2
+    )
+
+
+def distribution(dist: Term, rule) -> list[tuple[float, Value]]:
+    """(probability, value) pairs of a ground distribution term, normalised."""
+    env = Env()
+    loc = rule.loc
+    if isinstance(dist, Struct) and dist.functor == "val" and len(dist.args) == 1:
+        return [(1.0, _value(dist.args[0], rule))]
+    if isinstance(dist, Struct) and dist.functor in ("finite", "uniform") and len(dist.args) == 1:
+        items = list_items(dist.args[0], env)
+        if items is None:
+            raise GroundingError(f"{dist.functor}/1 needs a list, got {to_text(dist.args[0])}", loc)
+        if not items:
+            raise GroundingError(f"{dist.functor}([]) has no outcomes", loc)
+        pairs = []
+        for item in items:
+            if dist.functor == "uniform":
+                pairs.append((1.0, _value(item, rule)))
+                continue
+            if not (isinstance(item, Struct) and item.functor == ":" and len(item.args) == 2):
+                raise GroundingError(f"finite/1 expects Weight:Value items, got {to_text(item)}", loc)
+            try:
+                w = evaluate(item.args[0], env)
+            except GroundingError as exc:
+                raise GroundingError(f"the weight {to_text(item.args[0])} is not a number ({exc.message})", loc) from None
+            if isinstance(w, bool) or not isinstance(w, (int, float)) or w < 0 or w != w:
+                raise GroundingError(f"the weight {to_text(item.args[0])} is not a number >= 0", loc)
+            pairs.append((float(w), _value(item.args[1], rule)))
+        return _normalise(pairs, rule)
+    if isinstance(dist, Struct) and dist.functor in ("bool", "bernoulli") and len(dist.args) == 1:
+        p = evaluate(dist.args[0], env)
+        if not 0 <= p <= 1:
+            raise GroundingError(f"{dist.functor}({p}) is not a probability", loc)
+        return _normalise([(float(p), "true"), (1.0 - float(p), "false")], rule)
+    if is_continuous(dist):
+        name = f"{dist.functor}/{len(dist.args)}"
+        raise GroundingError(
+            f"the continuous distribution {name} cannot be compiled to a finite model"
+            " (exact solving and the flat model need finite distributions)",
+            loc,
+        )
+    shown = to_text(dist) if isinstance(dist, Struct) else str(dist)
+    raise GroundingError(f"unknown distribution {shown} (expected val/1, finite/1, uniform/1 or bool/1)", loc)
+
+
+def _value(t: Term, rule) -> Value:
+    if not is_ground(t, Env()):
+        raise GroundingError(
+            f"the distribution's value {to_text(t) if isinstance(t, Struct) else t} is not ground", rule.loc
+        )
+    return to_value(t)
+
+
+def _normalise(pairs, rule):
+    total = sum(w for w, _ in pairs)
+    if total <= 0:
+        raise GroundingError("the weights of the distribution sum to zero", rule.loc)
+    merged: dict = {}
+    for w, v in pairs:
+        merged[v] = merged.get(v, 0.0) + w
+    out = [(w / total, v) for v, w in merged.items() if w > 0]
+    # exact sum: put the rounding remainder on the largest outcome
+    if out:
+        s = sum(p for p, _ in out)
+        if s != 1.0:
+            k = max(range(len(out)), key=lambda i: out[i][0])
+            out[k] = (out[k][0] + (1.0 - s), out[k][1])
+    return out
+

@@ -1,0 +1,408 @@
+"""The DDC front end: HYPE planning domains to the IR.
+
+Phases, each timed: read (the program and its includes, the observations),
+normalise (classify the timed clauses, inline derived timed predicates,
+shift per-step variables), ground (relaxed reachability: clingo, with
+Python for what ASP cannot express), lower (instances to IR entries, frame
+axioms, the root state).
+
+Per-step variables ``h:t ~ D := Body`` come in two kinds. One whose rules
+never read the action (``near(X)``) is sampled at the start of step t, before
+the robot chooses: it is part of the decision state, so symbio makes it a
+state variable whose rule, read one step later, reads step-t+1 values; at
+the real step it is copied from the observations like any variable. One
+whose rules read the action (``effect_navigate(X)``) is an intermediate of
+step t.
+"""
+
+from __future__ import annotations
+
+from ...errors import GroundingError
+from .prolog.engine import Engine, index_clauses
+from .frame import FrameDeclarations
+from .ground import PythonGrounder, ground
+from .lower import lower, observation_hint
+from .program import (
+    BuiltinDecl,
+    DetClause,
+    DistClause,
+    PrClause,
+    StaticClause,
+    SymbioDefault,
+    SymbioUndefined,
+    Time,
+    load_program,
+)
+from .rules import (
+    ADM,
+    MAXV,
+    NEXT,
+    PRIOR,
+    REWARD,
+    STEP,
+    STOP,
+    ActionTest,
+    BodyNormalizer,
+    ObsTest,
+    TimedRule,
+    ValueTest,
+    literals,
+    shift_body,
+)
+from ..ir.model import RewardMode
+from .prolog.terms import Atom, Number, Struct, Term, Var, indicator, to_text
+from ..ir.values import Compound, format_value
+from ..timers import phase
+
+DEFAULT_DISCOUNT = 0.9  # the seed paper's settings
+DEFAULT_HORIZON = 10
+
+_RESERVED = {"adm/1", "stop/0", "reward/0", "maxV/2", "maxV/1"}
+
+
+def compile_ddc(path: str, options, timings: dict) -> tuple:
+    """Compile a DDC domain (with ``options.observations``) to a Model."""
+    from .observations import read_observations
+
+    notes: list[str] = []
+    warnings: list[str] = []
+    with phase(timings, "read"):
+        program = load_program(path)
+        observations = read_observations(options.observations) if options.observations else ()
+    notes.extend(program.notes)
+    with phase(timings, "normalise"):
+        spec = normalise(program, notes)
+    obs_values = [(_v(o.key), _v(o.value)) for o in observations]
+    with phase(timings, "ground"):
+        asp = None
+        if getattr(options, "grounder", "asp") == "asp":
+            from .asp import AspGrounder
+
+            asp = AspGrounder(spec.engine, spec.rules, _has_floats(program, obs_values))
+            for rid, reason in sorted(asp.python.items()):
+                rule = spec.rules[rid]
+                notes.append(f"{rule.loc}: grounded in Python, not ASP: {reason}")
+        grounding = ground(spec.rules, spec.engine, obs_values,
+                           asp_rules=set(asp.asp_ids) if asp else None, asp=asp)
+    world = _fact_arguments(program)
+    for var, loc in grounding.undefined_reads():
+        # only variables about things the world declares (object(coke) -> located(coke))
+        if isinstance(var, Compound) and not all(a in world for a in var.args):
+            continue
+        warnings.append(
+            f"{loc}: {format_value(var)} is read here but never gets a value"
+            " (no observation, prior or reachable rule sets it); the rules reading it never apply"
+            + observation_hint(spec.rules, var)
+        )
+    reward_mode = RewardMode.ADDITIVE if options.reward_mode == "additive" else RewardMode.FIRST_MATCH
+    decl = FrameDeclarations(spec.defaults, spec.undefined, generate=getattr(options, "frame_axioms", True))
+    settings = {
+        "discount": spec.discount,
+        "horizon": spec.horizon,
+        "shifted_heads": spec.shifted,
+        "static_max_value": spec.static_max_value,
+        "info": (
+            ("clauses", spec.n_timed),
+            ("frame_rules_written", spec.frame_rules),
+            ("ground_instances", sum(len(v) for v in grounding.instances.values())),
+        ),
+    }
+    import os
+
+    name = os.path.splitext(os.path.basename(path))[0]
+    with phase(timings, "lower"):
+        model = lower(
+            spec.rules, grounding, PythonGrounder(spec.engine), spec.interm, observations, decl, reward_mode,
+            name, program.files or (path,), settings,
+        )
+    warnings.extend(unknown_observed_values(program, observations))
+    return model, notes, warnings
+
+
+def unknown_observed_values(program, observations) -> list[str]:
+    """Warnings for observed values with a name that appears nowhere in the domain.
+
+    An observation rule such as ``located(X):t+1 ~ val(R) := observation(camera(X)) ~= R``
+    accepts any value, so a misspelt ``sofaa`` becomes a state value that no rule
+    or fact mentions: the domain quietly plans with a place that does not exist.
+    Every atom and functor of an observed value must occur in some clause (numbers
+    and strings are not checked).
+    """
+    names: set[str] = set()
+    stack = [c.term for c in program.clauses]
+    while stack:
+        t = stack.pop()
+        if isinstance(t, Atom):
+            names.add(t.name)
+        elif isinstance(t, Struct):
+            names.add(t.functor)
+            stack.extend(t.args)
+    out = []
+    for obs in observations:
+        unknown, todo = [], [obs.value]
+        while todo:
+            t = todo.pop()
+            if isinstance(t, Atom) and t.name not in names:
+                unknown.append(t.name)
+            elif isinstance(t, Struct):
+                if t.functor not in names and t.functor != ",":
+                    unknown.append(t.functor)
+                todo.extend(t.args)
+        if unknown:
+            out.append(f"{obs.loc}: {', '.join(sorted(set(unknown)))} in the observed value "
+                       f"{to_text(obs.value)} of {to_text(obs.key)} appears in no clause of the domain (a typo?)")
+    return out
+
+
+def _fact_arguments(program) -> set:
+    """The ground arguments of the static facts: the things the domain talks about."""
+    from .prolog.engine import is_ground, Env, to_value
+
+    out = set()
+    for clause in program.clauses:
+        if isinstance(clause, StaticClause) and clause.is_fact and isinstance(clause.head, Struct):
+            for a in clause.head.args:
+                if is_ground(a, Env()):
+                    out.add(to_value(a))
+    return out
+
+
+def _has_floats(program, obs_values) -> bool:
+    """Is there a float in the static knowledge base or the observations?"""
+    def walk(t):
+        stack = [t]
+        while stack:
+            x = stack.pop()
+            if isinstance(x, Number) and isinstance(x.value, float):
+                return True
+            if isinstance(x, Struct):
+                stack.extend(x.args)
+        return False
+
+    for clause in program.clauses:
+        if isinstance(clause, StaticClause) and (walk(clause.head) or walk(clause.body)):
+            return True
+    from ..ir.values import Compound
+
+    def vwalk(v):
+        if isinstance(v, float):
+            return True
+        return isinstance(v, Compound) and any(vwalk(a) for a in v.args)
+
+    return any(vwalk(k) or vwalk(v) for k, v in obs_values)
+
+
+def _v(t: Term):
+    from .prolog.engine import to_value
+
+    return to_value(t)
+
+
+class Spec:
+    """The normalised program: rules, the static engine, declarations."""
+
+    def __init__(self):
+        self.rules: list[TimedRule] = []
+        self.engine: Engine | None = None
+        self.defaults = []
+        self.undefined = []
+        self.shifted: set[str] = set()
+        self.interm: set[str] = set()
+        self.discount = DEFAULT_DISCOUNT
+        self.horizon = DEFAULT_HORIZON
+        self.static_max_value = None
+        self.n_timed = 0
+        self.frame_rules = 0
+
+
+def normalise(program, notes: list[str]) -> Spec:
+    spec = Spec()
+    static_pairs = []
+    derived: dict[str, list] = {}
+    timed: list[tuple[int, object]] = []
+    for i, clause in enumerate(program.clauses):
+        if isinstance(clause, PrClause):
+            notes.append(f"{clause.loc}: pr clause read without its priority")
+            clause = clause.clause
+        if isinstance(clause, StaticClause):
+            static_pairs.append((clause.head, clause.body))
+        elif isinstance(clause, BuiltinDecl):
+            pass
+        elif isinstance(clause, SymbioDefault):
+            spec.defaults.append((clause.pattern, clause.value, clause.loc))
+        elif isinstance(clause, SymbioUndefined):
+            spec.undefined.append((clause.pattern, clause.loc))
+        elif isinstance(clause, DetClause):
+            ind = indicator(clause.head) if clause.head is not None else None
+            if clause.time is None:
+                notes.append(f"{clause.loc}: untimed DC rule {to_text(clause.head)} <- ... read as a static rule")
+                static_pairs.append((clause.head, clause.body))
+            elif ind in _RESERVED:
+                timed.append((i, clause))
+                if clause.time is Time.NOW:  # stop:t may also be called (reward:t ... := stop:t)
+                    derived.setdefault(f"{ind}@t", []).append((clause.head, clause.body, clause.loc))
+            elif clause.time is Time.NOW:
+                derived.setdefault(f"{ind}@t", []).append((clause.head, clause.body, clause.loc))
+            else:
+                raise GroundingError(
+                    f"the deterministic timed clause {to_text(clause.head)}:{clause.time} is not supported"
+                    " (write it as a distributional clause with val(true))",
+                    clause.loc,
+                )
+        elif isinstance(clause, DistClause):
+            timed.append((i, clause))
+    spec.engine = Engine(index_clauses(static_pairs), dynamic=set())
+    static_inds = set(spec.engine.clauses) | spec.engine.builtins
+    dynamic_inds = {k.split("@")[0] for k in derived}
+
+    def is_static(goal: Term) -> bool:
+        return _is_static(goal, static_inds, dynamic_inds)
+
+    normalizer = BodyNormalizer(derived, is_static)
+    raw: list[TimedRule] = []
+    for i, clause in timed:
+        rule = _rule(i, clause, normalizer, notes)
+        if rule is not None:
+            raw.append(rule)
+    spec.n_timed = len(raw)
+    spec.frame_rules = sum(1 for r in raw if _is_frame_rule(r))
+    # classify per-step variables: post-action if any rule reads the action (transitively)
+    step_inds = {_head_ind(r) for r in raw if r.kind == STEP}
+    post = set()
+    changed = True
+    while changed:
+        changed = False
+        for r in raw:
+            ind = _head_ind(r)
+            if r.kind != STEP or ind in post:
+                continue
+            for lit in literals(r.body):
+                if isinstance(lit, ActionTest) or (
+                    isinstance(lit, ValueTest) and lit.time == "t" and _term_ind(lit.var) in post
+                ):
+                    post.add(ind)
+                    changed = True
+                    break
+    spec.interm = post
+    spec.shifted = step_inds - post
+    for r in raw:
+        if r.kind == STEP and _head_ind(r) in spec.shifted:
+            spec.rules.append(TimedRule(NEXT, r.head, r.dist, shift_body(r.body), r.clause, True, r.loc, r.text))
+        else:
+            spec.rules.append(r)
+    _hype_settings(program, spec, notes)
+    return spec
+
+
+def _rule(i: int, clause, normalizer: BodyNormalizer, notes) -> TimedRule | None:
+    head = clause.head
+    ind = indicator(head) if not isinstance(head, Var) else None
+    body = normalizer.inline(normalizer.body(clause.body))
+    if isinstance(clause, DetClause):
+        if ind == "stop/0":
+            return TimedRule(STOP, head, None, body, i, False, clause.loc, clause.text)
+        if ind == "adm/1":
+            inner = head.args[0]
+            if not (isinstance(inner, Struct) and inner.functor == "action" and len(inner.args) == 1):
+                raise GroundingError("adm/1 expects adm(action(A)):t", clause.loc)
+            return TimedRule(ADM, inner.args[0], None, body, i, False, clause.loc, clause.text)
+        if ind in ("maxV/2", "maxV/1"):
+            return TimedRule(MAXV, head.args[-1], None, body, i, False, clause.loc, clause.text)
+        return None
+    # distributional clauses
+    if ind == "reward/0":
+        dist = clause.dist
+        if not (isinstance(dist, Struct) and dist.functor == "val" and len(dist.args) == 1):
+            raise GroundingError("a reward clause must be reward:t ~ val(R) := Body", clause.loc)
+        return TimedRule(REWARD, dist.args[0], None, body, i, False, clause.loc, clause.text)
+    if ind == "observation/1":
+        notes.append(f"{clause.loc}: sensor model {to_text(head)} skipped (planning reads observations directly)")
+        return None
+    if clause.time is Time.NEXT:
+        return TimedRule(NEXT, head, clause.dist, body, i, False, clause.loc, clause.text)
+    if clause.time is Time.NOW:
+        for lit in literals(body):
+            if isinstance(lit, ObsTest):
+                raise GroundingError("a per-step (h:t) rule cannot read observations; use h:t+1", lit.loc)
+        return TimedRule(STEP, head, clause.dist, body, i, False, clause.loc, clause.text)
+    if clause.time is Time.INIT:
+        return TimedRule(PRIOR, head, clause.dist, body, i, False, clause.loc, clause.text)
+    raise GroundingError(
+        f"untimed random variable {to_text(head)} ~ ... is not supported in a planning domain", clause.loc
+    )
+
+
+def _head_ind(rule: TimedRule) -> str | None:
+    return _term_ind(rule.head)
+
+
+def _term_ind(t: Term) -> str | None:
+    if isinstance(t, Var):
+        return None
+    return indicator(t)
+
+
+def _is_frame_rule(rule: TimedRule) -> bool:
+    """``x:t+1 ~ val(V) := ..., x:t ~= V, ...``: a hand-written 'stays the same'."""
+    if rule.kind != NEXT or not isinstance(rule.dist, Struct) or rule.dist.functor != "val":
+        return False
+    value = rule.dist.args[0]
+    for lit in rule.body:
+        if isinstance(lit, ValueTest) and lit.time == "t" and lit.var == rule.head and lit.value == value:
+            return True
+    return False
+
+
+_CONTROL = {",/2", ";/2", "->/2", "*->/2", "\\+/1", "not/1", "findall/3", "forall/2", "aggregate_all/3"}
+
+
+def _is_static(goal: Term, static_inds: set, dynamic_inds: set) -> bool:
+    """No literal of ``goal`` reads the state, the action or an observation."""
+    if isinstance(goal, Var):
+        return False
+    ind = indicator(goal)
+    if ind is None:
+        return False
+    if ind in ("~=/2", "action/1") or (isinstance(goal, Struct) and goal.functor in (":", "+") and _timed(goal)):
+        return False
+    if ind in _CONTROL:
+        args = goal.args
+        if ind in ("findall/3", "aggregate_all/3"):
+            args = (args[1],)
+        elif ind == "forall/2":
+            args = args
+        return all(_is_static(a, static_inds, dynamic_inds) for a in args)
+    if ind in dynamic_inds and ind not in static_inds:
+        return False
+    return True
+
+
+def _timed(t: Term) -> bool:
+    from .rules import split_time
+
+    return split_time(t) is not None
+
+
+def _hype_settings(program, spec: Spec, notes: list[str]) -> None:
+    """Discount and horizon from HYPE's own settings, when the domain has them."""
+    for clause in program.clauses:
+        if not isinstance(clause, StaticClause):
+            continue
+        stack = [clause.body]
+        while stack:
+            t = stack.pop()
+            if isinstance(t, Struct):
+                if t.functor == "setparam" and len(t.args) == 19:
+                    d = t.args[6]
+                    if isinstance(d, Number) and 0 < d.value <= 1:
+                        spec.discount = float(d.value)
+                        notes.append(f"{clause.loc}: discount {d.value} from HYPE's setparam/19")
+                elif t.functor == "=" and len(t.args) == 2 and isinstance(t.args[0], Var) \
+                        and t.args[0].name == "UsedD" and isinstance(t.args[1], Number):
+                    spec.horizon = int(t.args[1].value)
+                    notes.append(f"{clause.loc}: horizon {t.args[1].value} from HYPE's par/4 (UsedD)")
+                stack.extend(t.args)
+        if isinstance(clause.head, Struct) and clause.head.functor == "maxV" and clause.body == Atom("true"):
+            v = clause.head.args[-1]
+            if isinstance(v, Number) and spec.static_max_value is None:
+                spec.static_max_value = float(v.value)

@@ -1,0 +1,250 @@
+"""DDC timed clauses in normal form: literals the grounder understands.
+
+A timed clause body becomes an ordered list of *alternatives* (``;`` splits
+a body, and so does inlining a derived timed predicate defined by several
+clauses), each a tuple of literals:
+
+* :class:`StaticGoal` — a goal of the static knowledge base (Prolog);
+* :class:`ValueTest`  — ``x:t ~= v`` / ``x:t+1 ~= v`` on a random variable;
+* :class:`ActionTest` — ``action(A)``;
+* :class:`ObsTest`    — ``observation(o) ~= v`` (only at the real step);
+* :class:`Negation`   — ``\\+`` of a body that reads the state (the static
+  ones stay StaticGoals).
+
+Derived timed predicates (``helping(P):t := Body``) are inlined: a call
+unifies with each defining clause in text order. Per-step variables that do
+not depend on the action are *shifted*: their ``:t`` rule, evaluated at the
+start of step t+1, reads step-t+1 values (see :mod:`.ddc`).
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+
+from ...errors import GroundingError, Location
+from .program import split_time as program_split_time
+from .prolog.terms import NOWHERE, Atom, Struct, Term, Var, location, to_text
+
+T, T1, T0 = "t", "t+1", "0"
+
+
+@dataclass(frozen=True)
+class Literal:
+    loc: Location = field(default=NOWHERE, compare=False, repr=False, kw_only=True)
+
+
+@dataclass(frozen=True)
+class StaticGoal(Literal):
+    goal: Term
+
+
+@dataclass(frozen=True)
+class ValueTest(Literal):
+    var: Term
+    time: str
+    value: Term
+
+
+@dataclass(frozen=True)
+class ActionTest(Literal):
+    action: Term
+
+
+@dataclass(frozen=True)
+class ObsTest(Literal):
+    key: Term
+    value: Term
+
+
+@dataclass(frozen=True)
+class Negation(Literal):
+    body: tuple[Literal, ...]
+
+
+@dataclass(frozen=True)
+class Disj(Literal):
+    """``(A ; B ; ...)``: the alternatives are tried in order (Prolog's order)."""
+
+    alternatives: tuple[tuple[Literal, ...], ...]
+
+
+@dataclass(frozen=True)
+class TimedCall(Literal):
+    """A call to a derived timed predicate (removed by inlining)."""
+
+    goal: Term
+    time: str
+
+
+Body = tuple[Literal, ...]
+
+
+# --- clause kinds -----------------------------------------------------------------
+
+NEXT, STEP, PRIOR, ADM, REWARD, STOP, MAXV = "next", "step", "prior", "adm", "reward", "stop", "maxv"
+
+
+@dataclass(frozen=True)
+class TimedRule:
+    """One timed clause in normal form."""
+
+    kind: str            # NEXT (h:t+1 ~ D), STEP (h:t ~ D), PRIOR (h:0 ~ D), ADM, REWARD, STOP, MAXV
+    head: Term           # the variable (NEXT/STEP/PRIOR), the action (ADM), the value (REWARD/MAXV)
+    dist: Term | None    # the distribution term (NEXT/STEP/PRIOR)
+    body: Body
+    clause: int          # index of the clause in the program (text order)
+    late: bool = False   # a shifted per-step rule: after the variable's own t+1 rules
+    loc: Location = field(default=NOWHERE, compare=False)
+    text: str = field(default="", compare=False, repr=False)
+
+    def with_body(self, body: Body, kind: str | None = None, late: bool = False) -> "TimedRule":
+        return TimedRule(kind or self.kind, self.head, self.dist, body, self.clause, self.late or late, self.loc, self.text)
+
+
+def split_time(t: Term) -> tuple[Term, str] | None:
+    """``h:t`` -> (h, 't'); ``h:t+1`` -> (h, 't+1'); ``h:0`` -> (h, '0'); else None."""
+    inner, time = program_split_time(t)
+    return None if time is None else (inner, time.value)
+
+
+# --- bodies --------------------------------------------------------------------------
+
+
+class BodyNormalizer:
+    """Turns body terms into literals; inlines derived timed predicates."""
+
+    def __init__(self, derived: dict[str, list[tuple[Term, Term, Location]]], is_static):
+        self.derived = derived          # "name/arity@t" -> [(head, body term, loc)] in text order
+        self.is_static = is_static      # callable(goal term) -> bool
+        self._fresh = itertools.count()
+
+    def body(self, term: Term) -> Body:
+        """The literals of a body term, in order."""
+        if isinstance(term, Atom) and term.name == "true":
+            return ()
+        if isinstance(term, Struct) and term.functor == "," and len(term.args) == 2:
+            return self.body(term.args[0]) + self.body(term.args[1])
+        if self.is_static(term):
+            return (StaticGoal(term, loc=location(term)),)
+        if isinstance(term, Struct) and term.functor == ";" and len(term.args) == 2:
+            left = term.args[0]
+            if isinstance(left, Struct) and left.functor in ("->", "*->"):
+                raise GroundingError(
+                    "if-then-else on the state is not supported in a timed body; write it as two clauses",
+                    location(term),
+                )
+            alts = []
+            while isinstance(term, Struct) and term.functor == ";" and len(term.args) == 2:
+                alts.append(self.body(term.args[0]))
+                term = term.args[1]
+            alts.append(self.body(term))
+            return (Disj(tuple(alts), loc=location(left)),)
+        if isinstance(term, Struct) and term.functor in ("\\+", "not") and len(term.args) == 1:
+            return (Negation(self.body(term.args[0]), loc=location(term)),)
+        return (self.literal(term),)
+
+    def literal(self, goal: Term) -> Literal:
+        loc = location(goal)
+        if isinstance(goal, Struct) and goal.functor == "~=" and len(goal.args) == 2:
+            lhs, value = goal.args
+            if isinstance(lhs, Struct) and lhs.functor == "observation" and len(lhs.args) == 1:
+                return ObsTest(lhs.args[0], value, loc=loc)
+            timed = split_time(lhs)
+            if timed is None or timed[1] == T0:
+                raise GroundingError(
+                    f"cannot read {to_text(lhs)} ~= ...: expected x:t ~= V, x:t+1 ~= V or observation(o) ~= V", loc
+                )
+            return ValueTest(timed[0], timed[1], value, loc=loc)
+        if isinstance(goal, Struct) and goal.functor == "action" and len(goal.args) == 1:
+            return ActionTest(goal.args[0], loc=loc)
+        timed = split_time(goal)
+        if timed is not None:
+            return TimedCall(timed[0], timed[1], loc=loc)
+        return StaticGoal(goal, loc=loc)
+
+    # -- inlining ------------------------------------------------------------------
+
+    def inline(self, body: Body, depth: int = 0) -> Body:
+        """Replace every TimedCall by a Disj over its defining clauses."""
+        out = []
+        for lit in body:
+            if isinstance(lit, TimedCall):
+                out.append(self._expand_call(lit, depth))
+            elif isinstance(lit, Negation):
+                out.append(Negation(self.inline(lit.body, depth), loc=lit.loc))
+            elif isinstance(lit, Disj):
+                out.append(Disj(tuple(self.inline(a, depth) for a in lit.alternatives), loc=lit.loc))
+            else:
+                out.append(lit)
+        return tuple(out)
+
+    def _expand_call(self, call: TimedCall, depth: int) -> Literal:
+        from .prolog.terms import indicator
+
+        if depth > 50:
+            raise GroundingError("derived timed predicates call each other in a cycle", call.loc)
+        ind = indicator(call.goal)
+        defs = self.derived.get(f"{ind}@{T}")
+        if defs is None:
+            raise GroundingError(
+                f"no clause defines the timed predicate {ind} (called as {to_text(call.goal)}:{call.time})", call.loc
+            )
+        alts = []
+        for head, body_term, loc in defs:
+            head, body_term = self._rename(head, body_term)
+            unify_head = StaticGoal(Struct("=", (call.goal, head), loc), loc=call.loc)
+            alt = (unify_head,) + self.inline(self.body(body_term), depth + 1)
+            if call.time == T1:
+                alt = shift_body(alt)
+            alts.append(alt)
+        return Disj(tuple(alts), loc=call.loc)
+
+    def _rename(self, head: Term, body: Term) -> tuple[Term, Term]:
+        from .prolog.engine import rename_apart
+
+        return rename_apart((head, body), f"~{next(self._fresh)}")
+
+
+def shift_body(body: Body) -> Body:
+    """Read step t+1 where the body reads step t (for shifted per-step variables)."""
+    out = []
+    for lit in body:
+        if isinstance(lit, ValueTest):
+            if lit.time == T1:
+                raise GroundingError("a per-step variable's rule cannot read step t+1", lit.loc)
+            out.append(ValueTest(lit.var, T1, lit.value, loc=lit.loc))
+        elif isinstance(lit, TimedCall):
+            out.append(TimedCall(lit.goal, T1, loc=lit.loc))
+        elif isinstance(lit, Negation):
+            out.append(Negation(shift_body(lit.body), loc=lit.loc))
+        elif isinstance(lit, Disj):
+            out.append(Disj(tuple(shift_body(a) for a in lit.alternatives), loc=lit.loc))
+        elif isinstance(lit, ActionTest):
+            raise GroundingError("internal: a shifted per-step rule reads the action", lit.loc)
+        else:
+            out.append(lit)
+    return tuple(out)
+
+
+def literals(body: Body):
+    """Every literal of ``body``, negations and disjunctions opened."""
+    for lit in body:
+        yield lit
+        if isinstance(lit, Negation):
+            yield from literals(lit.body)
+        elif isinstance(lit, Disj):
+            for alt in lit.alternatives:
+                yield from literals(alt)
+
+
+def term_variables(t: Term, out: dict | None = None) -> dict:
+    out = {} if out is None else out
+    stack = [t]
+    while stack:
+        x = stack.pop()
+        if isinstance(x, Var):
+            out.setdefault(x.name, None)
+        elif isinstance(x, Struct):
+            stack.extend(reversed(x.args))
+    return out

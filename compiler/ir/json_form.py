@@ -1,0 +1,313 @@
+"""The IR's JSON form: ``symbio compile -o model.json``, ``symbio solve model.json``.
+
+The form round-trips exactly (``from_json(to_json(m)) == m``, locations
+included) and is byte-for-byte deterministic. Expressions are compact arrays:
+``["const", v]``, ``["ref", "cur", i]``, ``["cmp", "==", a, b]``,
+``["and", [...]]``, ``["call", "exp", [...]]``, ``["ite", c, a, b]``, ...;
+values are JSON scalars, compounds ``{"f": functor, "a": [args]}``, and an
+undefined initial value is ``null``.
+"""
+
+from __future__ import annotations
+
+import json
+
+from ...errors import Location, ModelError
+from .expr import (
+    LAYER_BY_NAME,
+    LAYER_NAMES,
+    And,
+    Arith,
+    Call,
+    Cmp,
+    Const,
+    Defined,
+    Expr,
+    Ite,
+    Neg,
+    Not,
+    Or,
+    Ref,
+)
+from .model import (
+    CPD,
+    UNDEF,
+    Action,
+    Categorical,
+    Default,
+    DefaultKind,
+    InitialState,
+    Model,
+    Outcome,
+    Reward,
+    RewardMode,
+    RewardTerm,
+    Rule,
+    Variable,
+    VarType,
+)
+from .values import value_from_json, value_to_json
+
+FORMAT = "symbio-ir"
+VERSION = 1
+
+
+# --- expressions -------------------------------------------------------------
+
+
+def expr_to_json(e: Expr):
+    if isinstance(e, Const):
+        return ["const", value_to_json(e.value)]
+    if isinstance(e, Ref):
+        return ["ref", LAYER_NAMES[e.layer], e.index]
+    if isinstance(e, Cmp):
+        return ["cmp", e.op, expr_to_json(e.left), expr_to_json(e.right)]
+    if isinstance(e, And):
+        return ["and", [expr_to_json(a) for a in e.args]]
+    if isinstance(e, Or):
+        return ["or", [expr_to_json(a) for a in e.args]]
+    if isinstance(e, Not):
+        return ["not", expr_to_json(e.arg)]
+    if isinstance(e, Defined):
+        return ["defined", expr_to_json(e.ref)]
+    if isinstance(e, Arith):
+        return ["arith", e.op, [expr_to_json(a) for a in e.args]]
+    if isinstance(e, Neg):
+        return ["neg", expr_to_json(e.arg)]
+    if isinstance(e, Call):
+        return ["call", e.fn, [expr_to_json(a) for a in e.args]]
+    if isinstance(e, Ite):
+        return ["ite", expr_to_json(e.cond), expr_to_json(e.then_), expr_to_json(e.else_)]
+    raise TypeError(f"not an expression: {e!r}")
+
+
+def expr_from_json(d) -> Expr:
+    try:
+        tag = d[0]
+        if tag == "const":
+            return Const(value_from_json(d[1]))
+        if tag == "ref":
+            return Ref(LAYER_BY_NAME[d[1]], int(d[2]))
+        if tag == "cmp":
+            return Cmp(d[1], expr_from_json(d[2]), expr_from_json(d[3]))
+        if tag == "and":
+            return And(tuple(expr_from_json(a) for a in d[1]))
+        if tag == "or":
+            return Or(tuple(expr_from_json(a) for a in d[1]))
+        if tag == "not":
+            return Not(expr_from_json(d[1]))
+        if tag == "defined":
+            ref = expr_from_json(d[1])
+            if not isinstance(ref, Ref):
+                raise ValueError("defined needs a ref")
+            return Defined(ref)
+        if tag == "arith":
+            return Arith(d[1], tuple(expr_from_json(a) for a in d[2]))
+        if tag == "neg":
+            return Neg(expr_from_json(d[1]))
+        if tag == "call":
+            return Call(d[1], tuple(expr_from_json(a) for a in d[2]))
+        if tag == "ite":
+            return Ite(expr_from_json(d[1]), expr_from_json(d[2]), expr_from_json(d[3]))
+    except (IndexError, KeyError, TypeError, ValueError) as exc:
+        raise ModelError(f"malformed expression {json.dumps(d)[:80]}: {exc}") from None
+    raise ModelError(f"unknown expression tag {tag!r}")
+
+
+# --- model parts -------------------------------------------------------------
+
+
+def _loc(loc: Location | None):
+    return None if loc is None else loc.to_json()
+
+
+def _var_to_json(v: Variable):
+    return {
+        "name": value_to_json(v.name),
+        "type": v.type.value,
+        "domain": [value_to_json(x) for x in v.domain],
+        "source": _loc(v.source),
+    }
+
+
+def _var_from_json(d) -> Variable:
+    return Variable(
+        value_from_json(d["name"]),
+        tuple(value_from_json(x) for x in d["domain"]),
+        VarType(d["type"]),
+        Location.from_json(d.get("source")),
+    )
+
+
+def _dist_to_json(c: Categorical):
+    return [[expr_to_json(o.prob), expr_to_json(o.value)] for o in c.outcomes]
+
+
+def _dist_from_json(d) -> Categorical:
+    return Categorical(tuple(Outcome(expr_from_json(p), expr_from_json(v)) for p, v in d))
+
+
+def _cpd_to_json(c: CPD):
+    default = {"kind": c.default.kind.value, "generated": c.default.generated, "source": _loc(c.default.source)}
+    if c.default.kind is DefaultKind.VALUE:
+        default["value"] = value_to_json(c.default.value)
+    return {
+        "rules": [
+            {"if": expr_to_json(r.condition), "dist": _dist_to_json(r.dist), "source": _loc(r.source)}
+            for r in c.rules
+        ],
+        "default": default,
+    }
+
+
+def _cpd_from_json(d) -> CPD:
+    dd = d["default"]
+    kind = DefaultKind(dd["kind"])
+    default = Default(
+        kind,
+        value_from_json(dd["value"]) if kind is DefaultKind.VALUE else None,
+        bool(dd.get("generated", False)),
+        Location.from_json(dd.get("source")),
+    )
+    rules = tuple(
+        Rule(expr_from_json(r["if"]), _dist_from_json(r["dist"]), Location.from_json(r.get("source")))
+        for r in d["rules"]
+    )
+    return CPD(rules, default)
+
+
+def _reward_to_json(r: Reward):
+    return {
+        "mode": r.mode.value,
+        "terms": [
+            {"if": expr_to_json(t.condition), "value": expr_to_json(t.value), "source": _loc(t.source)}
+            for t in r.terms
+        ],
+    }
+
+
+def _reward_from_json(d) -> Reward:
+    return Reward(
+        RewardMode(d["mode"]),
+        tuple(
+            RewardTerm(expr_from_json(t["if"]), expr_from_json(t["value"]), Location.from_json(t.get("source")))
+            for t in d["terms"]
+        ),
+    )
+
+
+def _init_value_to_json(v):
+    return None if v is UNDEF else value_to_json(v)
+
+
+def _init_value_from_json(v):
+    return UNDEF if v is None else value_from_json(v)
+
+
+def to_json(model: Model) -> dict:
+    """The JSON-ready dict of ``model`` (see the module docstring)."""
+    return {
+        "format": FORMAT,
+        "version": VERSION,
+        "name": model.name,
+        "language": model.language,
+        "sources": list(model.sources),
+        "discount": model.discount,
+        "horizon": model.horizon,
+        "max_value": model.max_value,
+        "state_vars": [_var_to_json(v) for v in model.state_vars],
+        "interm_vars": [_var_to_json(v) for v in model.interm_vars],
+        "action_vars": [_var_to_json(v) for v in model.action_vars],
+        "actions": [
+            {
+                "label": value_to_json(a.label),
+                "assignment": list(a.assignment),
+                "precondition": expr_to_json(a.precondition),
+                "source": _loc(a.source),
+            }
+            for a in model.actions
+        ],
+        "interm_cpds": [_cpd_to_json(c) for c in model.interm_cpds],
+        "next_cpds": [_cpd_to_json(c) for c in model.next_cpds],
+        "reward": _reward_to_json(model.reward),
+        "terminal": expr_to_json(model.terminal),
+        "terminal_reward": _reward_to_json(model.terminal_reward),
+        "initial": [
+            {"prob": i.prob, "values": [_init_value_to_json(v) for v in i.values]} for i in model.initial
+        ],
+        "info": [[k, v] for k, v in model.info],
+    }
+
+
+def from_json(d: dict, source: str = "<json>") -> Model:
+    """Rebuild a :class:`Model` from :func:`to_json`'s form."""
+    if not isinstance(d, dict) or d.get("format") != FORMAT:
+        raise ModelError(f"not a symbio IR file (expected \"format\": \"{FORMAT}\")", Location(source))
+    if d.get("version") != VERSION:
+        raise ModelError(f"IR version {d.get('version')} is not supported (this symbio reads {VERSION})", Location(source))
+    try:
+        return Model(
+            name=d["name"],
+            language=d["language"],
+            sources=tuple(d.get("sources", ())),
+            discount=d["discount"],
+            horizon=d["horizon"],
+            max_value=d.get("max_value"),
+            state_vars=tuple(_var_from_json(v) for v in d["state_vars"]),
+            interm_vars=tuple(_var_from_json(v) for v in d.get("interm_vars", ())),
+            action_vars=tuple(_var_from_json(v) for v in d["action_vars"]),
+            actions=tuple(
+                Action(
+                    value_from_json(a["label"]),
+                    tuple(int(x) for x in a["assignment"]),
+                    expr_from_json(a["precondition"]),
+                    Location.from_json(a.get("source")),
+                )
+                for a in d["actions"]
+            ),
+            interm_cpds=tuple(_cpd_from_json(c) for c in d.get("interm_cpds", ())),
+            next_cpds=tuple(_cpd_from_json(c) for c in d["next_cpds"]),
+            reward=_reward_from_json(d["reward"]),
+            terminal=expr_from_json(d["terminal"]),
+            terminal_reward=_reward_from_json(d["terminal_reward"]),
+            initial=tuple(
+                InitialState(i["prob"], tuple(_init_value_from_json(v) for v in i["values"])) for i in d["initial"]
+            ),
+            info=tuple((k, _freeze(v)) for k, v in d.get("info", ())),
+        )
+    except ModelError:
+        raise
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ModelError(f"malformed IR file: {type(exc).__name__}: {exc}", Location(source)) from None
+
+
+def _freeze(v):
+    if isinstance(v, list):
+        return tuple(_freeze(x) for x in v)
+    if isinstance(v, dict):
+        return tuple((k, _freeze(x)) for k, x in v.items())
+    return v
+
+
+def _thaw(v):
+    if isinstance(v, tuple):
+        return [_thaw(x) for x in v]
+    return v
+
+
+def dumps(model: Model) -> str:
+    """Deterministic text of the JSON form (one line per top-level entry)."""
+    d = to_json(model)
+    d["info"] = [[k, _thaw(v)] for k, v in model.info]
+    parts = [f"{json.dumps(k)}: {json.dumps(v, separators=(',', ':'), allow_nan=False)}" for k, v in d.items()]
+    return "{\n" + ",\n".join(parts) + "\n}\n"
+
+
+def loads(text: str, source: str = "<json>") -> Model:
+    try:
+        d = json.loads(text)
+    except json.JSONDecodeError as exc:
+        from ...errors import ParseError
+
+        raise ParseError(exc.msg, Location(source, exc.lineno, exc.colno)) from None
+    return from_json(d, source)

@@ -1,0 +1,395 @@
+"""The flat model: the reachable states of a factored model, enumerated.
+
+A breadth-first search from the initial states over the factored model,
+vectorised per action over a whole BFS layer: every successor branch of
+every (state, action) pair is expanded variable by variable (intermediates in
+their order, then next-state variables in theirs), then branches are merged
+by their packed state key. The result holds per-action sparse transition
+matrices (scipy CSR, stacked action-major), rewards, applicability and
+terminal masks. Value iteration, HYPE's fast path and the simulator use it.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+
+from ...errors import LimitError, ModelError
+from .evaluate import Batch, Compiler, CPDEvaluator, RewardEvaluator, Tables, full
+from ..ir.expr import Layer
+from ..ir.model import UNDEF, Model
+from .program import ActionProgram, specialize_cpd, specialize_reward  # noqa: F401 (re-exported)
+from ..ir.values import format_value
+
+DEFAULT_MAX_STATES = 2_000_000
+_CHUNK_ROWS = 1 << 18  # rows of one batch of (state, action) pairs
+_FLUSH_ROWS = 1 << 22  # successor rows held before they become state ids
+DEFAULT_MAX_TRANSITIONS = 50_000_000
+
+
+@dataclass(frozen=True, eq=False)
+class FlatModel:
+    """The reachable part of a model as arrays (rows of ``transitions``: a*n + s)."""
+
+    model: Model
+    states: np.ndarray            # (n, state vars) value indices; undefined = len(domain)
+    transitions: sp.csr_matrix    # (A*n, n), action-major
+    reward: np.ndarray            # (A, n) expected reward of applicable pairs
+    applicable: np.ndarray        # (A, n) bool; terminal states have no action
+    terminal: np.ndarray          # (n,) bool
+    terminal_reward: np.ndarray   # (n,)
+    init_ids: np.ndarray          # initial state ids
+    init_probs: np.ndarray
+    default_hits: np.ndarray = field(default=None)  # (A, next vars + interm vars): default firings
+    build_time: float = 0.0
+
+    @property
+    def n_states(self) -> int:
+        return self.states.shape[0]
+
+    @property
+    def n_actions(self) -> int:
+        return self.reward.shape[0]
+
+    def P(self, a: int) -> sp.csr_matrix:
+        """The (n, n) transition matrix of action ``a`` (a view, no copy)."""
+        n = self.n_states
+        m = self.transitions
+        ip = m.indptr[a * n : (a + 1) * n + 1]
+        lo, hi = ip[0], ip[-1]
+        return sp.csr_matrix((m.data[lo:hi], m.indices[lo:hi], ip - lo), shape=(n, n), copy=False)
+
+    def state_values(self, s: int) -> tuple:
+        """The values of state ``s`` (UNDEF where undefined)."""
+        out = []
+        for var, k in zip(self.model.state_vars, self.states[s]):
+            out.append(UNDEF if k == len(var.domain) else var.domain[k])
+        return tuple(out)
+
+    def describe_state(self, s: int) -> str:
+        return describe_values(self.model, self.states[s])
+
+    def lookup(self, rows: np.ndarray) -> np.ndarray:
+        """State ids of value-index rows (-1 for a row that is not reachable)."""
+        table = self.__dict__.get("_lookup")
+        if table is None:
+            radix = [int(r) for r in self.states.max(axis=0, initial=0) + 2]
+            codec = _KeyCodec(radix)
+            keys = codec.encode(self.states)
+            order = np.argsort(keys, kind="stable")
+            table = (codec, keys[order], order)
+            object.__setattr__(self, "_lookup", table)
+        codec, keys, order = table
+        rows = np.asarray(rows, dtype=np.int64).reshape(-1, self.states.shape[1])
+        inside = np.all(rows < np.array(codec.radix) - 1, axis=1) if rows.size else np.ones(rows.shape[0], bool)
+        q = codec.encode(np.where(inside[:, None], rows, 0))
+        pos = np.clip(np.searchsorted(keys, q), 0, max(keys.size - 1, 0))
+        found = inside & (keys.size > 0) & (keys[pos] == q) if keys.size else np.zeros(q.size, bool)
+        return np.where(found, order[pos], -1)
+
+
+def describe_values(model: Model, row) -> str:
+    """A state in its domain's own syntax: ``{located(mbot)=bed, ...}``."""
+    style = "rddl" if model.language == "rddl" else "prolog"
+    parts = []
+    for var, k in zip(model.state_vars, row):
+        k = int(k)
+        shown = "undefined" if k == len(var.domain) else format_value(var.domain[k], style)
+        parts.append(f"{format_value(var.name, style)}={shown}")
+    return "{" + ", ".join(parts) + "}"
+
+
+# --- state keys -------------------------------------------------------------------
+
+
+class _KeyCodec:
+    """Packs a state row into an int64 (mixed radix) or, if too wide, raw bytes."""
+
+    def __init__(self, radix: list[int]):
+        self.radix = radix
+        total = 1
+        for r in radix:
+            total *= max(r, 1)
+        self.packed = total < (1 << 62)
+        if self.packed:
+            mult = np.ones(len(radix), dtype=np.int64)
+            for i in range(len(radix) - 2, -1, -1):
+                mult[i] = mult[i + 1] * radix[i + 1]
+            self.mult = mult
+        self.dtype = np.int64 if self.packed else np.dtype((np.void, 8 * max(len(radix), 1)))
+
+    def encode(self, rows: np.ndarray) -> np.ndarray:
+        if self.packed:
+            return rows.astype(np.int64) @ self.mult if rows.shape[1] else np.zeros(rows.shape[0], np.int64)
+        r = np.ascontiguousarray(rows.astype(np.int64))
+        return r.view(self.dtype).ravel()
+
+
+class _StateIndex:
+    """A sorted key table assigning ids to states in discovery order."""
+
+    def __init__(self, codec: _KeyCodec, n_vars: int):
+        self.codec = codec
+        self.keys = np.zeros(0, dtype=codec.dtype)
+        self.ids = np.zeros(0, dtype=np.int64)
+        self.buffer = np.zeros((1024, n_vars), dtype=np.int64)
+        self.count = 0
+        self.n_vars = n_vars
+
+    def lookup_or_add(self, rows: np.ndarray, limit: int) -> tuple[np.ndarray, np.ndarray]:
+        """Ids of ``rows`` (adding new states); also the ids that are new."""
+        keys = self.codec.encode(rows)
+        uniq, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
+        pos = np.searchsorted(self.keys, uniq)
+        pos_c = np.minimum(pos, max(self.keys.size - 1, 0))
+        known = (self.keys.size > 0) & (self.keys[pos_c] == uniq) if self.keys.size else np.zeros(uniq.size, bool)
+        uid = np.empty(uniq.size, dtype=np.int64)
+        uid[known] = self.ids[pos_c[known]]
+        new = np.flatnonzero(~known)
+        # new states get ids in order of first appearance (deterministic BFS order)
+        new = new[np.argsort(first[new], kind="stable")]
+        new_ids = np.arange(self.count, self.count + new.size, dtype=np.int64)
+        if self.count + new.size > limit:
+            raise LimitError(
+                f"more than {limit} reachable states (found {self.count + new.size} so far); "
+                "raise --max-states, or use a sampling backend (--backend hype)"
+            )
+        uid[new] = new_ids
+        self.count += new.size
+        if new.size:
+            need = self.count
+            if need > self.buffer.shape[0]:
+                grown = np.zeros((max(need, 2 * self.buffer.shape[0]), self.n_vars), dtype=np.int64)
+                grown[: self.count - new.size] = self.buffer[: self.count - new.size]
+                self.buffer = grown
+            self.buffer[self.count - new.size : self.count] = rows[first[new]]
+            by_key = np.sort(new)  # uniq is sorted, so these keys are too
+            ins = np.searchsorted(self.keys, uniq[by_key])
+            self.keys = np.insert(self.keys, ins, uniq[by_key])
+            self.ids = np.insert(self.ids, ins, uid[by_key])
+        return uid[inverse.ravel()], new_ids
+
+    def rows_of(self, ids: np.ndarray) -> np.ndarray:
+        return self.buffer[ids]
+
+    def all_rows(self) -> np.ndarray:
+        return self.buffer[: self.count].copy()
+
+
+# --- the builder ---------------------------------------------------------------------
+
+
+def build_flat(model: Model, max_states: int = DEFAULT_MAX_STATES, timings: dict | None = None,
+               max_transitions: int = DEFAULT_MAX_TRANSITIONS) -> FlatModel:
+    """Enumerate the states reachable from the initial states of ``model``."""
+    t0 = time.perf_counter()
+    tables = Tables(model)
+    compiler = Compiler(tables)
+    undef_state, undef_interm = model.may_be_undefined()
+    radix = [len(v.domain) + (1 if u else 0) for v, u in zip(model.state_vars, undef_state)]
+    codec = _KeyCodec(radix)
+    index = _StateIndex(codec, len(model.state_vars))
+    A = len(model.actions)
+    Vs, Vi = len(model.state_vars), len(model.interm_vars)
+
+    current_action = [None]
+
+    def describe(batch: Batch, row: int) -> str:
+        text = "state " + describe_values(model, batch.cur[row])
+        if current_action[0] is not None:
+            text += f" with action {current_action[0]}"
+        return text
+
+    programs = [ActionProgram(model, compiler, tables, a, describe) for a in range(A)]
+    terminal_fn = compiler.bool_fn(model.terminal)
+    term_reward = RewardEvaluator(
+        compiler, specialize_reward(model.terminal_reward, None, [v.domain for v in model.action_vars])
+    )
+
+    # initial states
+    init_rows = np.zeros((len(model.initial), Vs), dtype=np.int64)
+    for i, init in enumerate(model.initial):
+        for j, (var, v) in enumerate(zip(model.state_vars, init.values)):
+            init_rows[i, j] = len(var.domain) if v is UNDEF else var.domain.index(v)
+    init_ids_all, _ = index.lookup_or_add(init_rows, max_states)
+    init_probs_full = np.zeros(index.count)
+    np.add.at(init_probs_full, init_ids_all, [i.prob for i in model.initial])
+    init_ids = np.flatnonzero(init_probs_full > 0)
+    init_probs = init_probs_full[init_ids]
+
+    trip_rows, trip_cols, trip_p = [], [], []
+    rew_s, rew_a, rew_v = [], [], []
+    app_s, app_a = [], []
+    terminal_ids, terminal_vals = [], []
+    hits = np.zeros((A, Vs + Vi), dtype=np.int64)
+
+    frontier = np.arange(index.count, dtype=np.int64)
+    branches = 0
+    successor_rows, successor_meta, discovered = [], [], []
+
+    def flush():
+        """Turn the pending successor rows into state ids (new states join the next frontier)."""
+        if not successor_rows:
+            return
+        ids, new_ids = index.lookup_or_add(np.concatenate(successor_rows), max_states)
+        off = 0
+        for (a, src, prob), rows in zip(successor_meta, successor_rows):
+            cnt = rows.shape[0]
+            trip_rows.append((a, src))
+            trip_cols.append(ids[off : off + cnt])
+            trip_p.append(prob)
+            off += cnt
+        discovered.append(new_ids)
+        successor_rows.clear()
+        successor_meta.clear()
+
+    while frontier.size:
+        S = index.rows_of(frontier)
+        batch_all = Batch(S)
+        term = full(terminal_fn(batch_all), frontier.size, bool)
+        if term.any():
+            tid = frontier[term]
+            terminal_ids.append(tid)
+            terminal_vals.append(full(term_reward(Batch(S[term])), tid.size, float))
+        live = np.flatnonzero(~term)
+        pending_rows = 0
+        for a, prog in enumerate(programs):
+            current_action[0] = prog.label
+            if live.size == 0:
+                break
+            app = full(prog.precondition(Batch(S[live])), live.size, bool)
+            rows_a = live[app]
+            if rows_a.size == 0:
+                continue
+            app_s.append(frontier[rows_a])
+            app_a.append(np.full(rows_a.size, a, dtype=np.int64))
+            pending = [rows_a[lo : lo + _CHUNK_ROWS] for lo in range(0, rows_a.size, _CHUNK_ROWS)][::-1]
+            while pending:
+                chunk = pending.pop()
+                try:
+                    nxt, src, prob, rsum, chunk_hits = _expand_chunk(prog, S[chunk], Vs, Vi)
+                except _TooManyBranches:
+                    if chunk.size == 1:
+                        raise LimitError(
+                            f"the state {describe_values(model, S[chunk[0]])} has more than {MAX_BRANCHES}"
+                            f" successor branches under {prog.label}; the flat model cannot hold them"
+                            " (use a sampling backend: --backend hype)"
+                        ) from None
+                    half = chunk.size // 2
+                    pending.extend([chunk[half:], chunk[:half]])
+                    continue
+                branches += nxt.shape[0]
+                if branches > max_transitions:
+                    raise LimitError(
+                        f"more than {max_transitions} transitions (at {index.count} states so far); the flat"
+                        " model would not fit in memory: use a sampling backend (--backend hype)"
+                    )
+                hits[a] += chunk_hits
+                rew_s.append(frontier[chunk])
+                rew_a.append(np.full(chunk.size, a, dtype=np.int64))
+                rew_v.append(rsum)
+                successor_rows.append(nxt)
+                successor_meta.append((a, frontier[chunk][src], prob))
+                pending_rows += nxt.shape[0]
+                if pending_rows > _FLUSH_ROWS:
+                    flush()
+                    pending_rows = 0
+        current_action[0] = None
+        flush()
+        frontier = np.concatenate(discovered) if discovered else np.zeros(0, dtype=np.int64)
+        discovered.clear()
+
+    n = index.count
+    states = index.all_rows()
+    if trip_rows:
+        rows = np.concatenate([a * n + src for a, src in trip_rows])
+        cols = np.concatenate(trip_cols)
+        data = np.concatenate(trip_p)
+    else:
+        rows = cols = np.zeros(0, np.int64)
+        data = np.zeros(0)
+    index_dtype = np.int32 if max(n, A * n) < 2**31 - 1 else np.int64
+    P = sp.coo_matrix((data, (rows.astype(index_dtype), cols.astype(index_dtype))), shape=(A * n, n)).tocsr()
+    P.sum_duplicates()
+    P.sort_indices()
+    R = np.zeros((A, n))
+    if rew_s:
+        R[np.concatenate(rew_a), np.concatenate(rew_s)] = np.concatenate(rew_v)
+    applicable = np.zeros((A, n), dtype=bool)
+    if app_s:
+        applicable[np.concatenate(app_a), np.concatenate(app_s)] = True
+    terminal = np.zeros(n, dtype=bool)
+    terminal_reward = np.zeros(n)
+    if terminal_ids:
+        tid = np.concatenate(terminal_ids)
+        terminal[tid] = True
+        terminal_reward[tid] = np.concatenate(terminal_vals)
+    dead = np.flatnonzero(~terminal & ~applicable.any(axis=0))
+    if dead.size:
+        raise ModelError(
+            f"no action is applicable in the reachable non-terminal state {describe_values(model, states[dead[0]])}"
+            f" ({dead.size} such state{'s' if dead.size > 1 else ''})"
+        )
+    elapsed = time.perf_counter() - t0
+    if timings is not None:
+        timings["flatten"] = elapsed
+    return FlatModel(
+        model, states, P, R, applicable, terminal, terminal_reward, init_ids, init_probs, hits, elapsed
+    )
+
+
+MAX_BRANCHES = 1 << 21  # successor branches of one batch at most (then the batch is split)
+
+
+class _TooManyBranches(Exception):
+    pass
+
+
+def _expand_chunk(prog: ActionProgram, cur: np.ndarray, Vs: int, Vi: int):
+    """Successor branches of the states ``cur`` under one action.
+
+    Returns next-state rows, the source row of each, their probabilities, the
+    expected reward per state and how often each variable's default applied.
+    """
+    m = cur.shape[0]
+    batch = Batch(cur, None, np.zeros((m, Vi), np.int64), np.zeros((m, Vs), np.int64))
+    base = np.arange(m)
+    prob = np.ones(m)
+    hits = np.zeros(Vs + Vi, dtype=np.int64)
+    for k, ev in enumerate(prog.interm):
+        before = ev.default_rows
+        batch, base, prob = _apply(ev, batch, base, prob, Layer.INTERM, k)
+        hits[Vs + k] += ev.default_rows - before
+    for j, ev in enumerate(prog.next):
+        before = ev.default_rows
+        batch, base, prob = _apply(ev, batch, base, prob, Layer.NEXT, j)
+        hits[j] += ev.default_rows - before
+    if prog.reward_needs_branches:
+        r = full(prog.reward(batch), batch.n, float)
+        rsum = np.bincount(base, weights=prob * r, minlength=m)
+    else:
+        rsum = full(prog.reward(Batch(cur)), m, float)
+    return batch.nxt, base, prob, rsum, hits
+
+
+def _apply(ev: CPDEvaluator, batch: Batch, base, prob, layer: Layer, col: int):
+    """Evaluate one variable on every branch and split branches by its outcomes."""
+    r, k, p = ev.outcomes(batch)
+    n = batch.n
+    target = batch.interm if layer is Layer.INTERM else batch.nxt
+    if r.size == n:
+        counts = np.bincount(r, minlength=n)
+        if counts.max(initial=0) == 1:  # deterministic on every branch
+            target[r, col] = k
+            return batch, base, prob
+    if r.size > MAX_BRANCHES:
+        raise _TooManyBranches()
+    order = np.argsort(r, kind="stable")
+    r, k, p = r[order], k[order], p[order]
+    batch = batch.take(r)
+    target = batch.interm if layer is Layer.INTERM else batch.nxt
+    target[:, col] = k
+    return batch, base[r], prob[r] * p
