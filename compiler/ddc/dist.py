@@ -9,7 +9,8 @@ model, and say so naming the clause.
 from __future__ import annotations
 
 from ...errors import GroundingError
-from .prolog.engine import Env, evaluate, is_ground, list_items, to_value
+from .prolog.builtins import evaluate
+from .prolog.engine import Env, is_ground, list_items, to_value
 from .prolog.terms import Struct, Term, to_text
 from ..ir.values import Value
 
