@@ -10,8 +10,8 @@ from __future__ import annotations
 
 from ...errors import GroundingError
 from .prolog.builtins import evaluate
-from .prolog.engine import Env, is_ground, list_items, to_value
-from .prolog.terms import Struct, Term, to_text
+from .prolog.engine import Env, is_ground, to_value
+from .prolog.terms import Struct, Term, proper_list, to_text
 from ..ir.values import Value
 
 CONTINUOUS = {
@@ -33,7 +33,7 @@ def distribution(dist: Term, rule) -> list[tuple[float, Value]]:
     if isinstance(dist, Struct) and dist.functor == "val" and len(dist.args) == 1:
         return [(1.0, _value(dist.args[0], rule))]
     if isinstance(dist, Struct) and dist.functor in ("finite", "uniform") and len(dist.args) == 1:
-        items = list_items(dist.args[0], env)
+        items = proper_list(dist.args[0], env.deref)
         if items is None:
             raise GroundingError(f"{dist.functor}/1 needs a list, got {to_text(dist.args[0])}", loc)
         if not items:

@@ -12,8 +12,8 @@ from __future__ import annotations
 import math
 
 from ....errors import GroundingError
-from .engine import Env, is_ground, list_items, make_list, order_key, unify
-from .terms import Atom, Number, Struct, Term, Var, location
+from .engine import Env, is_ground, order_key, unify
+from .terms import Atom, Number, Struct, Term, Var, list_items, location, make_list, proper_list
 
 TRUE_ATOM = Atom("true")
 
@@ -98,7 +98,7 @@ def evaluate(t: Term, env: Env):
                 return _ARITH2[t.functor](evaluate(t.args[0], env), evaluate(t.args[1], env))
             if len(t.args) == 1 and t.functor in _ARITH1:
                 return _ARITH1[t.functor](evaluate(t.args[0], env))
-            if t.functor == "." and len(t.args) == 2 and list_items(t.args[1], env) == []:
+            if t.functor == "." and len(t.args) == 2 and proper_list(t.args[1], env.deref) == []:
                 return evaluate(t.args[0], env)
         except ZeroDivisionError:
             raise GroundingError("division by zero", t.loc) from None
@@ -298,19 +298,9 @@ def _b_plus(eng, args, env, depth):
         yield from _unify_yield(a, Number(evaluate(c, env) - evaluate(b, env)), env)
 
 
-def _walk_list(t, env):
-    """Items of a (possibly partial) list, and its tail."""
-    items = []
-    t = env.deref(t)
-    while isinstance(t, Struct) and t.functor == "." and len(t.args) == 2:
-        items.append(t.args[0])
-        t = env.deref(t.args[1])
-    return items, t
-
-
 @builtin("member/2")
 def _b_member(eng, args, env, depth):
-    items, tail = _walk_list(args[1], env)
+    items, tail = list_items(args[1], env.deref)
     if isinstance(tail, Var):
         raise GroundingError("member/2 of a partial list", location(args[1]))
     for item in items:
@@ -319,7 +309,7 @@ def _b_member(eng, args, env, depth):
 
 @builtin("memberchk/2")
 def _b_memberchk(eng, args, env, depth):
-    items, _ = _walk_list(args[1], env)
+    items, _ = list_items(args[1], env.deref)
     for item in items:
         mark = env.mark()
         if unify(args[0], item, env):
@@ -331,7 +321,7 @@ def _b_memberchk(eng, args, env, depth):
 
 @builtin("select/3")
 def _b_select(eng, args, env, depth):
-    items, _ = _walk_list(args[1], env)
+    items, _ = list_items(args[1], env.deref)
     for i, item in enumerate(items):
         mark = env.mark()
         if unify(args[0], item, env) and unify(args[2], make_list(items[:i] + items[i + 1 :]), env):
@@ -341,11 +331,11 @@ def _b_select(eng, args, env, depth):
 
 @builtin("append/3")
 def _b_append(eng, args, env, depth):
-    a_items, a_tail = _walk_list(args[0], env)
+    a_items, a_tail = list_items(args[0], env.deref)
     if isinstance(a_tail, Atom) and a_tail.name == "[]":
-        yield from _unify_yield(args[2], _concat(a_items, args[1]), env)
+        yield from _unify_yield(args[2], make_list(a_items, args[1]), env)
         return
-    c_items, c_tail = _walk_list(args[2], env)
+    c_items, c_tail = list_items(args[2], env.deref)
     if not (isinstance(c_tail, Atom) and c_tail.name == "[]"):
         raise GroundingError("append/3 needs its first or third argument to be a list", location(args[0]))
     for i in range(len(c_items) + 1):
@@ -355,13 +345,9 @@ def _b_append(eng, args, env, depth):
         env.undo(mark)
 
 
-def _concat(items, tail):
-    return make_list(items, tail)
-
-
 @builtin("length/2")
 def _b_length(eng, args, env, depth):
-    items, tail = _walk_list(args[0], env)
+    items, tail = list_items(args[0], env.deref)
     if isinstance(tail, Atom) and tail.name == "[]":
         yield from _unify_yield(args[1], Number(len(items)), env)
         return
@@ -372,7 +358,7 @@ def _b_length(eng, args, env, depth):
 
 def _nth(base):
     def fn(eng, args, env, depth):
-        items, _ = _walk_list(args[1], env)
+        items, _ = list_items(args[1], env.deref)
         idx = env.deref(args[0])
         if isinstance(idx, Number):
             k = idx.value - base
@@ -394,14 +380,14 @@ BUILTINS["nth1/3"] = _nth(1)
 
 @builtin("last/2")
 def _b_last(eng, args, env, depth):
-    items = list_items(args[0], env)
+    items = proper_list(args[0], env.deref)
     if items:
         yield from _unify_yield(args[1], items[-1], env)
 
 
 @builtin("reverse/2")
 def _b_reverse(eng, args, env, depth):
-    items = list_items(args[0], env)
+    items = proper_list(args[0], env.deref)
     if items is None:
         raise GroundingError("reverse/2 of a partial list", location(args[0]))
     yield from _unify_yield(args[1], make_list(items[::-1]), env)
@@ -409,25 +395,25 @@ def _b_reverse(eng, args, env, depth):
 
 @builtin("msort/2")
 def _b_msort(eng, args, env, depth):
-    items = list_items(args[0], env) or []
+    items = proper_list(args[0], env.deref) or []
     yield from _unify_yield(args[1], make_list(sorted(items, key=lambda t: order_key(t, env))), env)
 
 
 @builtin("sort/2", "list_to_set/2")
 def _b_sort(eng, args, env, depth):
-    items = list_items(args[0], env) or []
+    items = proper_list(args[0], env.deref) or []
     yield from _unify_yield(args[1], make_list(_dedupe_sorted(items, env)), env)
 
 
 @builtin("sum_list/2", "sumlist/2")
 def _b_sum_list(eng, args, env, depth):
-    items = list_items(args[0], env) or []
+    items = proper_list(args[0], env.deref) or []
     yield from _unify_yield(args[1], Number(sum(evaluate(i, env) for i in items)), env)
 
 
 def _extreme(pick):
     def fn(eng, args, env, depth):
-        items = list_items(args[0], env) or []
+        items = proper_list(args[0], env.deref) or []
         if items:
             yield from _unify_yield(args[1], Number(pick(evaluate(i, env) for i in items)), env)
 
@@ -453,7 +439,7 @@ BUILTINS.update(
         "atomic/1": _type_check(lambda t, e: isinstance(t, (Atom, Number, String))),
         "compound/1": _type_check(lambda t, e: isinstance(t, Struct)),
         "callable/1": _type_check(lambda t, e: isinstance(t, (Atom, Struct))),
-        "is_list/1": _type_check(lambda t, e: list_items(t, e) is not None),
+        "is_list/1": _type_check(lambda t, e: proper_list(t, e.deref) is not None),
         "ground/1": _type_check(lambda t, e: is_ground(t, e)),
     }
 )
@@ -461,7 +447,7 @@ BUILTINS.update(
 
 def _include_exclude(keep: bool):
     def fn(eng, args, env, depth):
-        items = list_items(args[1], env) or []
+        items = proper_list(args[1], env.deref) or []
         out = []
         for item in items:
             goal = env.deref(args[0])

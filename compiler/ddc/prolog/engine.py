@@ -35,8 +35,6 @@ CONTROL = frozenset((
 MAX_DEPTH = 2000
 MAX_SOLUTIONS = 1_000_000
 
-NIL = Atom("[]")
-
 
 class _Cut(Exception):
     """Backtracking into a cut: stop the clause alternatives of ``token``'s call."""
@@ -160,25 +158,6 @@ def from_value(v: Value, loc: Location = NOWHERE) -> Term:
     if isinstance(v, (int, float)):
         return Number(v, loc)
     return Atom(v, loc)
-
-
-def make_list(items: list[Term], tail: Term = NIL) -> Term:
-    out = tail
-    for item in reversed(items):
-        out = Struct(".", (item, out))
-    return out
-
-
-def list_items(t: Term, env: Env) -> list[Term] | None:
-    """The items of a proper list, or None."""
-    items = []
-    t = env.deref(t)
-    while isinstance(t, Struct) and t.functor == "." and len(t.args) == 2:
-        items.append(t.args[0])
-        t = env.deref(t.args[1])
-    if isinstance(t, Atom) and t.name == "[]":
-        return items
-    return None
 
 
 # --- the engine -------------------------------------------------------------------------

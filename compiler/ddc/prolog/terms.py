@@ -96,24 +96,46 @@ def location(t: Term) -> Location:
     return getattr(t, "loc", NOWHERE)
 
 
-def list_items(t: Term) -> tuple[list[Term], Term]:
-    """The items of a (possibly partial) list and its tail (``[]`` when proper)."""
+def list_items(t: Term, deref=None) -> tuple[list[Term], Term]:
+    """The items of a (possibly partial) list and its tail (``[]`` when proper).
+
+    ``deref`` (an :class:`~.engine.Env`'s) follows bound variables along the
+    list, so the engine walks lists under its bindings with the same helper.
+    """
     items = []
+    if deref is None:
+        while isinstance(t, Struct) and t.functor == "." and len(t.args) == 2:
+            items.append(t.args[0])
+            t = t.args[1]
+        return items, t
+    t = deref(t)
     while isinstance(t, Struct) and t.functor == "." and len(t.args) == 2:
         items.append(t.args[0])
-        t = t.args[1]
+        t = deref(t.args[1])
     return items, t
 
 
+def proper_list(t: Term, deref=None) -> list[Term] | None:
+    """The items of a proper list, or None for a partial list or a non-list."""
+    items, tail = list_items(t, deref)
+    if isinstance(tail, Atom) and tail.name == "[]":
+        return items
+    return None
+
+
 def is_proper_list(t: Term) -> bool:
-    _, tail = list_items(t)
-    return isinstance(tail, Atom) and tail.name == "[]"
+    return proper_list(t) is not None
 
 
 def make_list(items, tail: Term | None = None, loc: Location = NOWHERE) -> Term:
+    """The list of ``items`` ending in ``tail`` (default ``[]``), its cells located at ``loc``.
+
+    A list the engine builds at run time has no place in the source; the
+    reader locates the cells of a list it reads itself (at their items).
+    """
     out = tail if tail is not None else Atom("[]", loc)
     for item in reversed(list(items)):
-        out = Struct(".", (item, out), location(item))
+        out = Struct(".", (item, out), loc)
     return out
 
 
