@@ -99,54 +99,188 @@ model_argument = click.argument("model", type=click.Path(exists=True, dir_okay=F
 instance_argument = click.argument("instance", required=False, type=click.Path(exists=True, dir_okay=False))
 
 
-_COMPILE_OPTIONS = [
-    click.option("--observations", type=click.Path(exists=True, dir_okay=False),
-                 help="DDC: the observations of the real step (HYPE's list, key: value lines, or JSON)."),
-    click.option("--reward", type=click.Choice(["first_match", "additive"]), default=None,
-                 help="DDC: first matching reward clause (HYPE, default) or the sum of all matching ones."),
-    click.option("--frame-axioms/--no-frame-axioms", default=True,
-                 help="DDC: generate frame axioms (default), or HYPE's 'undefined' for every variable."),
-    click.option("--grounder", type=click.Choice(["asp", "python"]), default="asp",
-                 help="DDC: ground with clingo (default; Python where ASP cannot), or in Python only."),
-    click.option("--persistence/--no-persistence", default=False,
-                 help="RDDL: let a state fluent without a cpf keep its value (a generated frame axiom)."),
-    click.option("--max-joint-actions", type=int, default=16384, show_default=True,  # = CompileOptions
-                 help="RDDL: stop when more joint actions than this satisfy the preconditions."),
+def _click_option(spec, section: str) -> click.Option:
+    """A click option for a declared option (:mod:`symbio.options`); ``None`` when not given."""
+    decls = [f"{spec.flag}/{spec.negative}"] if spec.negative else [spec.flag]
+    kwargs: dict = {"default": None, "help": spec.help}
+    if spec.type is bool:
+        if not spec.negative:
+            kwargs["is_flag"] = True
+    elif spec.choices is not None:
+        kwargs["type"] = click.Choice(spec.choices)
+    else:
+        kwargs["type"] = spec.type
+    if spec.metavar:
+        kwargs["metavar"] = spec.metavar
+    opt = click.Option(decls, **kwargs)
+    opt.symbio_section = section
+    return opt
+
+
+def _declared(owners) -> tuple[list[click.Option], dict[str, list[tuple[str, str]]]]:
+    """Click options for every declared option of ``owners`` (name -> options dataclass).
+
+    Returns the options (one per flag, shared where two owners declare the
+    same flag) and, per click parameter name, the (owner, field) pairs it
+    sets. Each owner's options get a help section of their own.
+    """
+    from .options import specs
+
+    params: dict[str, click.Option] = {}
+    fields: dict[str, list[tuple[str, str]]] = {}
+    for owner, (section, cls) in owners.items():
+        for spec in specs(cls):
+            if spec.dest not in params:
+                params[spec.dest] = _click_option(spec, section)
+            else:
+                params[spec.dest].symbio_sections = getattr(params[spec.dest], "symbio_sections", ()) + (section,)
+            fields.setdefault(spec.dest, []).append((owner, spec.name))
+    return list(params.values()), fields
+
+
+def _front_end_owners():
+    from .compiler.frontends import registry
+
+    return {fe.name: (f"{fe.name} options ({fe.title})", fe.options) for fe in registry().values()}
+
+
+def _backend_owners():
+    from .backends import registry
+
+    return {b.name: (f"--backend {b.name} options ({b.description})", b.options) for b in registry().values()}
+
+
+class RegistryCommand(click.Command):
+    """A command whose options come in part from the registries (front ends, backends).
+
+    The declared options are made into click options each time the command
+    runs, so a front end or backend registered after import (a plugin, a
+    test) brings its flags; ``--help`` shows them in one section per owner,
+    only the chosen backend's when ``--backend X`` is given.
+    """
+
+    def __init__(self, *args, front_ends: bool = True, backends: str | None = None, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.front_ends = front_ends
+        self.backends = backends  # None, "all" (choose with --backend) or one backend's name
+
+    def _owners(self):
+        out = {}
+        if self.front_ends:
+            out["front_end"] = _front_end_owners()
+        if self.backends == "all":
+            out["backend"] = _backend_owners()
+        elif self.backends:
+            out["backend"] = {k: v for k, v in _backend_owners().items() if k == self.backends}
+        return out
+
+    def declared(self):
+        params, fields = [], {}
+        for kind, owners in self._owners().items():
+            p, f = _declared(owners)
+            params += p
+            fields.update({dest: (kind, pairs) for dest, pairs in f.items()})
+        return params, fields
+
+    def get_params(self, ctx):
+        params = super().get_params(ctx)
+        help_opt = self.get_help_option(ctx)
+        head = [p for p in params if p is not help_opt]
+        return head + self.declared()[0] + ([help_opt] if help_opt is not None else [])
+
+    def parse_args(self, ctx, args):
+        for i, arg in enumerate(args):  # the backend whose options --help should show
+            if arg == "--backend" and i + 1 < len(args):
+                ctx.meta["symbio.backend"] = args[i + 1]
+            elif arg.startswith("--backend="):
+                ctx.meta["symbio.backend"] = arg.split("=", 1)[1]
+        return super().parse_args(ctx, args)
+
+    def format_options(self, ctx, formatter):
+        chosen = ctx.meta.get("symbio.backend")
+        if chosen:
+            from .backends import ALIASES
+
+            chosen = ALIASES.get(chosen, chosen)
+        sections: dict[str, list] = {"Options": []}
+        for param in self.get_params(ctx):
+            record = param.get_help_record(ctx) if isinstance(param, click.Option) else None
+            if record is None:
+                continue
+            for section in (getattr(param, "symbio_section", "Options"),) + getattr(param, "symbio_sections", ()):
+                if chosen and section.startswith("--backend ") and not section.startswith(f"--backend {chosen} "):
+                    continue
+                sections.setdefault(section, []).append(record)
+        for title, rows in sections.items():
+            if rows:
+                with formatter.section(title):
+                    formatter.write_dl(rows)
+
+    def invoke(self, ctx):
+        _, fields = self.declared()
+        chosen = {"front_end": {}, "backend": {}}
+        for dest, (kind, pairs) in fields.items():
+            value = ctx.params.pop(dest, None)
+            for owner, name in pairs:
+                chosen[kind].setdefault(owner, {})[name] = value
+        ctx.params["declared"] = Declared(chosen["front_end"], chosen["backend"], _given_flags(ctx, fields))
+        return super().invoke(ctx)
+
+
+def _given_flags(ctx, fields) -> dict[str, str]:
+    """Field owner/name -> the flag the user typed, for messages."""
+    out = {}
+    for param in ctx.command.get_params(ctx):
+        if param.name in fields:
+            for owner, name in fields[param.name][1]:
+                out[(owner, name)] = param.opts[0]
+    return out
+
+
+class Declared:
+    """The registry-declared options a command was given, by owner."""
+
+    def __init__(self, front_end: dict, backend: dict, flags: dict):
+        self._front_end = front_end
+        self._backend = backend
+        self._flags = flags
+
+    def compile_options(self) -> dict:
+        """Every front end's given options, merged: ``compile_file`` checks they fit the file's language."""
+        merged: dict = {}
+        for values in self._front_end.values():
+            merged.update({k: v for k, v in values.items() if v is not None})
+        return merged
+
+    def backend_values(self, backend) -> dict:
+        """The chosen backend's given options; one given for another backend is a usage error."""
+        for owner, values in self._backend.items():
+            if owner == backend.name:
+                continue
+            for name, value in values.items():
+                if value is not None and name not in self._backend.get(backend.name, {}):
+                    flag = self._flags.get((owner, name), name)
+                    owners = [o for o, v in self._backend.items() if name in v]
+                    raise UsageError(f"{flag} is an option of --backend {', '.join(owners)}")
+        return {k: v for k, v in self._backend.get(backend.name, {}).items() if v is not None}
+
+
+_COMMON_COMPILE = [
     click.option("--max-states", type=int, default=None, help="Stop enumerating beyond this many states."),
     click.option("-v", "--verbose", is_flag=True, help="List what the compiler skipped or grounded in Python."),
 ]
 
 
 def compile_options(fn):
-    """Add the compiler's options; the command receives them as ``copts``."""
-    from .compiler import CompileOptions
+    """Add the common compile options; the command gets the front ends' as ``copts`` (a mapping)."""
 
     @functools.wraps(fn)
-    def wrapper(*args, observations, reward, frame_axioms, grounder, persistence, max_joint_actions, verbose,
-                **kwargs):
-        copts = CompileOptions(
-            observations=observations,
-            reward_mode=reward,
-            frame_axioms=frame_axioms,
-            grounder=grounder,
-            persistence=persistence,
-            max_joint_actions=max_joint_actions,
-            verbose=verbose,
-        )
-        return fn(*args, copts=copts, **kwargs)
+    def wrapper(*args, declared, **kwargs):
+        return fn(*args, copts=declared.compile_options(), declared=declared, **kwargs)
 
-    for opt in reversed(_COMPILE_OPTIONS):
+    for opt in reversed(_COMMON_COMPILE):
         wrapper = opt(wrapper)
     return wrapper
-
-
-def with_options(options):
-    def deco(fn):
-        for opt in reversed(options):
-            fn = opt(fn)
-        return fn
-
-    return deco
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -163,7 +297,7 @@ def _notes(compiled, verbose):
             click.echo(f"note: {note}", err=True)
 
 
-@cli.command("compile")
+@cli.command("compile", cls=RegistryCommand)
 @model_argument
 @instance_argument
 @compile_options
@@ -173,7 +307,7 @@ def _notes(compiled, verbose):
 @click.option("--explain", is_flag=True, help="List the generated frame axioms and what they cover.")
 @click.option("--check", is_flag=True, help="Validate only (the validator always runs; this skips enumeration).")
 @handles_errors
-def compile_cmd(model, instance, copts, max_states, as_json, output,
+def compile_cmd(model, instance, copts, declared, max_states, verbose, as_json, output,
                 timings, explain, check):
     """Compile MODEL (and an RDDL INSTANCE) to the grounded MDP; report its size."""
     from .compiler import compile_file
@@ -184,7 +318,7 @@ def compile_cmd(model, instance, copts, max_states, as_json, output,
 
     t0 = time.perf_counter()
     compiled = compile_file(model, instance, copts)
-    _notes(compiled, copts.verbose)
+    _notes(compiled, verbose)
     m = compiled.model
     flat = None
     limit_note = None
@@ -256,72 +390,49 @@ def _print_axioms(console, axioms):
         console.print(f"      actions: {shown or 'none'}", highlight=False)
 
 
+def _backend_help() -> str:
+    from .backends import registry
+
+    return "Solver backend: " + ", ".join(f"{n} ({b.description})" for n, b in registry().items()) + "."
+
+
 def solve_options(fn):
+    """The options every backend reads; the backends' own come from their declarations."""
     opts = [
-        click.option("--backend", default="vi", show_default=True, help="Solver backend (vi, hype)."),
+        click.option("--backend", default="vi", show_default=True, help=_backend_help()),
         click.option("--horizon", "--depth", "horizon", type=int, default=None,
                      help="Steps to plan ahead (HYPE's depth); default: the model's."),
         click.option("--discount", type=float, default=None, help="Discount factor; default: the model's."),
-        click.option("--episodes", type=int, default=None, help="Monte Carlo backends: episodes per decision."),
         click.option("--seed", type=int, default=None, help="Random seed (a fixed seed reproduces a decision)."),
-        click.option("--deadline", type=float, default=None, help="Anytime backends: return the best action after SEC seconds."),
     ]
-    for opt in reversed(opts + hype_options):
+    for opt in reversed(opts):
         fn = opt(fn)
     return fn
 
 
-# HYPE's own parameters (backends/hype_mc/params.py documents them and their defaults)
-hype_options = [
-    click.option("--eps-start", type=float, default=None, help="hype: exploration probability of the first episode."),
-    click.option("--eps-end", type=float, default=None, help="hype: exploration probability of the last episode."),
-    click.option("--previous-episodes", type=int, default=None, help="hype: samples per depth the estimate uses."),
-    click.option("--decay", type=float, default=None, help="hype: weight decay per episode of age."),
-    click.option("--first-step-ratio", type=float, default=None,
-                 help="hype: episodes of a session's first decision, as a multiple of --episodes."),
-    click.option("--storing", type=click.Choice(["max", "return", "bellman"]), default=None,
-                 help="hype: how episode values are backed up (HYPE: max)."),
-    click.option("--exec-action", type=click.Choice(["best", "most"]), default=None,
-                 help="hype: the best root action, or the one most often best."),
-    click.option("--unseen", type=click.Choice(["renormalise", "explore", "optimistic"]), default=None,
-                 help="hype: how successor mass no sample reached is valued."),
-    click.option("--hype-mode", "hype_mode", type=click.Choice(["auto", "flat", "factored"]), default=None,
-                 help="hype: likelihoods from the flat tables, the factored model, or whichever fits."),
-    click.option("--max-value", type=float, default=None, help="hype: the optimistic value bound (overrides maxV)."),
-]
-
-
-def _settings(horizon, discount, seed, episodes, deadline, **hype):
-    from .backends import SolveSettings
-
-    given = {"episodes": episodes, "deadline": deadline}
-    given.update({("mode" if k == "hype_mode" else k): v for k, v in hype.items()})
-    options = tuple((k, v) for k, v in given.items() if v is not None)
-    return SolveSettings(horizon=horizon, discount=discount, seed=seed, options=options)
-
-
-@cli.command("solve")
+@cli.command("solve", cls=RegistryCommand, backends="all")
 @model_argument
 @instance_argument
 @compile_options
 @solve_options
 @click.option("--json", "as_json", is_flag=True, help="Print the decision as JSON.")
 @handles_errors
-def solve_cmd(model, instance, copts, max_states, backend, horizon, discount,
-              episodes, seed, deadline, as_json, **hype):
-    """Choose the best action at MODEL's initial (observed) state."""
-    from .backends import Problem, get_backend
+def solve_cmd(model, instance, copts, declared, max_states, verbose, backend, horizon, discount, seed, as_json):
+    """Choose the best action at MODEL's initial (observed) state.
+
+    `symbio solve --backend X --help` lists backend X's own options.
+    """
+    from .backends import Problem, get_backend, settings_for
     from .compiler import compile_file
     from .compiler.mdp.flatten import DEFAULT_MAX_STATES
 
     chosen = get_backend(backend)
-    given = sorted(k for k, v in hype.items() if v is not None)
-    if given and chosen.name != "hype":
-        raise UsageError(f"--{given[0].replace('_', '-')} is an option of --backend hype")
+    settings = settings_for(chosen, horizon=horizon, discount=discount, seed=seed,
+                            **declared.backend_values(chosen))
     compiled = compile_file(model, instance, copts)
-    _notes(compiled, copts.verbose)
+    _notes(compiled, verbose)
     problem = Problem(compiled.model, max_states or DEFAULT_MAX_STATES)
-    decision = chosen.solve(problem, _settings(horizon, discount, seed, episodes, deadline, **hype))
+    decision = chosen.solve(problem, settings)
     if as_json:
         _emit_json(decision.to_json())
         return
@@ -359,30 +470,28 @@ def _print_decision(decision):
         console.print(f"the deadline stopped it after {decision.extra.get('episodes')} episode(s)", highlight=False)
 
 
-@cli.command("compare")
+@cli.command("compare", cls=RegistryCommand, backends="hype")
 @model_argument
 @instance_argument
 @compile_options
 @click.option("--horizon", "--depth", "horizon", type=int, default=None, help="Steps to plan ahead; default: the model's.")
 @click.option("--discount", type=float, default=None, help="Discount factor; default: the model's.")
-@click.option("--episodes", type=int, default=None, help="HYPE episodes per decision.")
 @click.option("--seeds", type=int, default=20, show_default=True, help="HYPE runs, with seeds 0..K-1.")
-@click.option("--deadline", type=float, default=None, help="HYPE: stop each run after SEC seconds.")
-@with_options(hype_options)
 @click.option("--json", "as_json", is_flag=True, help="Print the comparison as JSON.")
 @handles_errors
-def compare_cmd(model, instance, copts, max_states, horizon, discount, episodes,
-                seeds, deadline, as_json, **hype):
+def compare_cmd(model, instance, copts, declared, max_states, verbose, horizon, discount, seeds, as_json):
     """Solve MODEL exactly (vi) and with HYPE over several seeds; compare per action."""
-    from .backends import Problem
+    from .backends import Problem, get_backend, settings_for
     from .backends.hype_mc.compare import compare
     from .compiler import compile_file
     from .compiler.mdp.flatten import DEFAULT_MAX_STATES
 
+    hype = get_backend("hype")
+    settings = settings_for(hype, horizon=horizon, discount=discount, **declared.backend_values(hype))
     compiled = compile_file(model, instance, copts)
-    _notes(compiled, copts.verbose)
+    _notes(compiled, verbose)
     problem = Problem(compiled.model, max_states or DEFAULT_MAX_STATES)
-    result = compare(problem, _settings(horizon, discount, None, episodes, deadline, **hype), seeds)
+    result = compare(problem, settings, seeds)
     if as_json:
         _emit_json(result.to_json())
         return
@@ -403,7 +512,7 @@ def compare_cmd(model, instance, copts, max_states, horizon, discount, episodes,
                   f"{float(sorted(result.times)[len(result.times) // 2]):.3f} s per decision", highlight=False)
 
 
-@cli.command("simulate")
+@cli.command("simulate", cls=RegistryCommand)
 @model_argument
 @instance_argument
 @compile_options
@@ -415,17 +524,19 @@ def compare_cmd(model, instance, copts, max_states, horizon, discount, episodes,
 @click.option("--discount", type=float, default=None, help="Discount factor; default: the model's.")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
 @handles_errors
-def simulate_cmd(model, instance, copts, max_states, policy, episodes, seed, horizon, discount, as_json):
+def simulate_cmd(model, instance, copts, declared, max_states, verbose, policy, episodes, seed, horizon, discount,
+                 as_json):
     """Simulate episodes of MODEL from its initial state; print the mean return and its standard error."""
     import numpy as np
 
     from .backends import Problem, SolveSettings, resolve_horizon_discount
-    from .compiler.mdp.simulator import RandomPolicy, Simulator, vi_policy
+    from .backends.value_iteration import vi_policy
+    from .compiler.mdp.simulator import RandomPolicy, Simulator
     from .compiler import compile_file
     from .compiler.mdp.flatten import DEFAULT_MAX_STATES
 
     compiled = compile_file(model, instance, copts)
-    _notes(compiled, copts.verbose)
+    _notes(compiled, verbose)
     m = compiled.model
     horizon, discount = resolve_horizon_discount(m, SolveSettings(horizon=horizon, discount=discount))
     if horizon is None:

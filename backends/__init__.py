@@ -1,21 +1,23 @@
 """Backends plug in through a small protocol and an explicit registry.
 
-A backend declares what it needs from a :class:`Problem`: ``"flat"`` (the
-enumerated flat model, for exact methods) or ``"sampler"`` (sampling with
-likelihoods on the factored model, for Monte Carlo methods). ``--backend
-NAME`` looks the name up in :data:`REGISTRY`; an unknown name lists the
-known ones.
+A backend is a package plus one line in :func:`_builtin` (or a
+:func:`register` call). It declares what it needs from a :class:`Problem`
+(keys of :data:`NEEDS`: the enumerated flat model for exact methods, sampling
+with likelihoods for Monte Carlo methods, a finite horizon) and its options
+as a dataclass of :func:`symbio.options.option` fields, which the CLI turns
+into ``symbio solve`` flags. ``--backend NAME`` looks the name up in the
+registry; an unknown name lists the known ones.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import cached_property
 from typing import Protocol
 
-from ..compiler.mdp.flatten import DEFAULT_MAX_STATES, FlatModel, build_flat
 from ..compiler.ir.model import Model
-from ..errors import UsageError
+from ..compiler.mdp.flatten import DEFAULT_MAX_STATES, FlatModel, build_flat
+from ..errors import LimitError, UsageError
+from ..options import build, specs
 
 
 @dataclass(frozen=True)
@@ -61,27 +63,72 @@ class Decision:
 
 
 class Problem:
-    """A model plus what backends derive from it, built once, on demand."""
+    """A model plus what backends derive from it, built once, on demand.
+
+    Backends ask for the flat model with :meth:`flat_model`, within a state
+    limit of their own if they have one; it is built once and shared by
+    every backend that solves this problem.
+    """
 
     def __init__(self, model: Model, max_states: int = DEFAULT_MAX_STATES):
         self.model = model
         self.max_states = max_states
         self.timings: dict[str, float] = {}
+        self._flat: FlatModel | None = None
+        self._too_big_at: int | None = None  # the smallest limit the enumeration went past
 
-    @cached_property
+    def flat_model(self, limit: int | None = None) -> FlatModel:
+        """The enumerated flat model, or a LimitError past ``min(limit, max_states)`` states."""
+        if self._flat is not None:
+            return self._flat
+        limit = self.max_states if limit is None else min(limit, self.max_states)
+        if self._too_big_at is not None and limit <= self._too_big_at:
+            raise LimitError(f"more than {self._too_big_at} reachable states (raise --max-states)")
+        try:
+            self._flat = build_flat(self.model, limit, self.timings)
+        except LimitError:
+            self._too_big_at = limit if self._too_big_at is None else max(limit, self._too_big_at)
+            raise
+        return self._flat
+
+    @property
     def flat(self) -> FlatModel:
-        return build_flat(self.model, self.max_states, self.timings)
+        """The flat model within ``max_states`` (see :meth:`flat_model`)."""
+        return self.flat_model()
 
     def has_flat(self) -> bool:
-        return "flat" in self.__dict__
+        return self._flat is not None
+
+
+NEEDS = {
+    "enumerable": "an enumerable state space (the flat model, within --max-states)",
+    "sampler": "sampling and likelihoods on the factored model",
+    "finite_horizon": "a finite horizon",
+}
 
 
 class Backend(Protocol):
+    """What a backend declares to the registry."""
+
     name: str
-    needs: str  # "flat" or "sampler"
     description: str
+    needs: frozenset[str]   # keys of NEEDS
+    options: type           # a frozen dataclass of symbio.options fields (its flags)
 
     def solve(self, problem: Problem, settings: SolveSettings) -> Decision: ...
+
+
+def settings_for(backend: Backend, *, horizon: int | None = None, discount: float | None = None,
+                 seed: int | None = None, **values) -> SolveSettings:
+    """SolveSettings with ``values`` checked against the backend's declared options.
+
+    ``values`` maps option names to values; ``None`` means "not given", and
+    only given options are passed on (the backend applies its defaults).
+    """
+    checked = build(backend.options, values, f"--backend {backend.name}")
+    given = tuple((s.name, getattr(checked, s.name)) for s in specs(backend.options)
+                  if values.get(s.name) is not None)
+    return SolveSettings(horizon=horizon, discount=discount, seed=seed, options=given)
 
 
 def resolve_horizon_discount(model: Model, settings: SolveSettings) -> tuple[int | None, float]:
@@ -96,35 +143,40 @@ def resolve_horizon_discount(model: Model, settings: SolveSettings) -> tuple[int
     return horizon, discount
 
 
-def _registry() -> dict[str, Backend]:
+def _builtin() -> dict[str, Backend]:
+    from .hype_mc import HypeBackend
     from .value_iteration import ValueIterationBackend
 
-    backends: dict[str, Backend] = {"vi": ValueIterationBackend()}
-    try:
-        from .hype_mc import HypeBackend
-    except ImportError as exc:  # only while the backend is absent from a checkout
-        if "hype_mc" not in str(exc) and "HypeBackend" not in str(exc):
-            raise
-    else:
-        backends["hype"] = HypeBackend()
-    return backends
+    return {"vi": ValueIterationBackend(), "hype": HypeBackend()}
 
 
-REGISTRY: dict[str, Backend] = {}
+_REGISTRY: dict[str, Backend] = {}
 ALIASES = {"value_iteration": "vi", "hype_mc": "hype"}
 
 
+def registry() -> dict[str, Backend]:
+    """Every known backend by name, in registration order."""
+    if not _REGISTRY:
+        _REGISTRY.update(_builtin())
+    return _REGISTRY
+
+
+def register(backend: Backend) -> None:
+    """Add (or replace) a backend; its options become ``symbio solve`` flags."""
+    registry()[backend.name] = backend
+
+
+def unregister(name: str) -> None:
+    registry().pop(name, None)
+
+
 def get_backend(name: str) -> Backend:
-    if not REGISTRY:
-        REGISTRY.update(_registry())
     key = ALIASES.get(name, name)
-    if key not in REGISTRY:
-        known = ", ".join(f"{n} ({b.description})" for n, b in sorted(REGISTRY.items()))
+    if key not in registry():
+        known = ", ".join(f"{n} ({b.description})" for n, b in registry().items())
         raise UsageError(f"unknown backend {name!r}; known backends: {known}")
-    return REGISTRY[key]
+    return registry()[key]
 
 
 def backend_names() -> list[str]:
-    if not REGISTRY:
-        REGISTRY.update(_registry())
-    return sorted(REGISTRY)
+    return list(registry())

@@ -46,7 +46,7 @@ def world(persons: int, regions: int, objects: int) -> tuple[str, str]:
 
 
 def measure(directory: str, grounder: str, runs: int):
-    from symbio.compiler import CompileOptions, compile_file
+    from symbio.compiler import DdcOptions, compile_file
 
     phases: dict[str, list[float]] = {}
     totals = []
@@ -55,7 +55,7 @@ def measure(directory: str, grounder: str, runs: int):
         t0 = time.perf_counter()
         compiled = compile_file(
             os.path.join(directory, "mission.pl"), None,
-            CompileOptions(observations=os.path.join(directory, "obs.txt"), grounder=grounder),
+            DdcOptions(observations=os.path.join(directory, "obs.txt"), grounder=grounder),
         )
         totals.append(time.perf_counter() - t0)
         for name, secs in compiled.timings.items():

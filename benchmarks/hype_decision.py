@@ -32,7 +32,7 @@ import time
 
 from symbio.backends import Problem, SolveSettings
 from symbio.backends.hype_mc import HypeBackend
-from symbio.compiler import CompileOptions, compile_file
+from symbio.compiler import DdcOptions, compile_file
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(HERE)
@@ -98,7 +98,7 @@ def case_studies():
         if not os.path.exists(path):
             print(f"{obs:24s} (no such scenario file)")
             continue
-        model = compile_file(os.path.join(DDC, domain + ".pl"), None, CompileOptions(observations=path)).model
+        model = compile_file(os.path.join(DDC, domain + ".pl"), None, DdcOptions(observations=path)).model
         problem = Problem(model)
         t0 = time.perf_counter()
         flat = problem.flat
@@ -139,7 +139,7 @@ def factored():
         with open(os.path.join(tmp, "obs.txt"), "w") as fh:
             fh.write(observations)
         scaled = compile_file(os.path.join(tmp, "mission.pl"), None,
-                              CompileOptions(observations=os.path.join(tmp, "obs.txt"))).model
+                              DdcOptions(observations=os.path.join(tmp, "obs.txt"))).model
     med, cpu, actions = _time_decisions(Problem(scaled), ARGS.factored_seeds, (("mode", "factored"),))
     print(f"DDC mission.pl, 10 persons x 10 regions ({len(scaled.state_vars)} state variables, "
           f"{len(scaled.actions)} actions): {med:.3f} s per decision ({cpu:.3f} s cpu), "
@@ -147,7 +147,7 @@ def factored():
     obs, domain, action, paper_s = PAPER[4]
     path = os.path.join(SCENARIOS, obs)
     if os.path.exists(path):
-        model = compile_file(os.path.join(DDC, domain + ".pl"), None, CompileOptions(observations=path)).model
+        model = compile_file(os.path.join(DDC, domain + ".pl"), None, DdcOptions(observations=path)).model
         med, cpu, actions = _time_decisions(Problem(model), ARGS.factored_seeds, (("mode", "factored"),))
         print(f"{obs} forced factored: {med:.3f} s per decision, {cpu:.3f} s cpu (paper {paper_s} s, "
               f"ratio {paper_s / med:.0f}x), "

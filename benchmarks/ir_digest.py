@@ -27,7 +27,7 @@ import os
 import sys
 import time
 
-from symbio.compiler import CompileOptions, compile_file
+from symbio.compiler import DdcOptions, compile_file
 from symbio.errors import SymbioError
 
 from symbio.compiler.ir.json_form import dumps
@@ -68,33 +68,33 @@ def _ippc_instance_1(root: str, case: str) -> tuple[str, str] | None:
     return None
 
 
-def cases() -> list[tuple[str, str, str | None, CompileOptions]]:
+def cases() -> list[tuple[str, str, str | None, object]]:
     """(name, model file, instance file, options) of every case."""
-    out: list[tuple[str, str, str | None, CompileOptions]] = []
+    out: list[tuple[str, str, str | None, object]] = []
     scenarios = sorted(glob.glob(os.path.join(DDC, "scenarios", "*")))
     for path in sorted(glob.glob(os.path.join(DDC, "*.pl"))):
         base = os.path.basename(path)
-        out.append((f"ddc/{base}", path, None, CompileOptions()))
+        out.append((f"ddc/{base}", path, None, None))
         family = base.split("_")[0].removesuffix(".pl")
         for obs in scenarios:
             name = os.path.basename(obs)
             if name.startswith(family + "_") and not name.endswith("expected.json"):
-                out.append((f"ddc/{base} + {name}", path, None, CompileOptions(observations=obs)))
+                out.append((f"ddc/{base} + {name}", path, None, DdcOptions(observations=obs)))
     mission = os.path.join(DDC, "mission.pl")
-    out.append(("ddc/mission.pl additive", mission, None, CompileOptions(reward_mode="additive")))
-    out.append(("ddc/mission.pl python grounder", mission, None, CompileOptions(grounder="python")))
-    out.append(("ddc/mission.pl no frame axioms", mission, None, CompileOptions(frame_axioms=False)))
+    out.append(("ddc/mission.pl additive", mission, None, DdcOptions(reward_mode="additive")))
+    out.append(("ddc/mission.pl python grounder", mission, None, DdcOptions(grounder="python")))
+    out.append(("ddc/mission.pl no frame axioms", mission, None, DdcOptions(frame_axioms=False)))
     for dom in sorted(glob.glob(os.path.join(RDDL, "*.rddl"))):
         family = os.path.basename(dom).removesuffix(".rddl")
         for inst in sorted(glob.glob(os.path.join(RDDL, "scenarios", family + "_*.rddl"))):
-            out.append((f"rddl/{family} + {os.path.basename(inst)}", dom, inst, CompileOptions()))
+            out.append((f"rddl/{family} + {os.path.basename(inst)}", dom, inst, None))
     root = _corpus_root()
     if root is not None:
         for comp, names in IPPC.items():
             for name in names:
                 found = _ippc_instance_1(root, f"{comp}/{name}")
                 if found is not None:
-                    out.append((f"{comp}/{name} #1", found[0], found[1], CompileOptions()))
+                    out.append((f"{comp}/{name} #1", found[0], found[1], None))
     return out
 
 

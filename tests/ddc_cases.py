@@ -32,9 +32,9 @@ def expected() -> dict:
 
 
 def compile_case(domain: str, observations: str, **options):
-    from symbio.compiler import CompileOptions, compile_file
+    from symbio.compiler import DdcOptions, compile_file
 
     return compile_file(
         os.path.join(DDC, domain + ".pl"), None,
-        CompileOptions(observations=os.path.join(SCENARIOS, observations), **options),
+        DdcOptions(observations=os.path.join(SCENARIOS, observations), **options),
     ).model

@@ -10,7 +10,7 @@ import pytest
 
 from symbio.backends import Problem, SolveSettings, get_backend
 from symbio.cli import cli
-from symbio.compiler import CompileOptions, compile_file
+from symbio.compiler import DdcOptions, compile_file
 from symbio.compiler.mdp.flatten import build_flat
 from symbio.compiler.ir.model import DefaultKind
 from symbio.errors import GroundingError
@@ -22,7 +22,7 @@ DATA = os.path.join(os.path.dirname(__file__), "data", "ddc")
 
 def _compile(name, obs="at_a.txt", **options):
     return compile_file(os.path.join(DATA, name), None,
-                        CompileOptions(observations=os.path.join(DATA, obs), **options)).model
+                        DdcOptions(observations=os.path.join(DATA, obs), **options)).model
 
 
 def _q(model, horizon, discount=1.0):
@@ -75,7 +75,7 @@ def test_a_missing_observation_is_warned_about_with_a_hint(tmp_path, runner):
     text = text.replace(" observation(camera_tracker(coke)) ~= kitchen_table,\n", "")
     path = tmp_path / "no_coke.pl"
     path.write_text(text)
-    compiled = compile_file(os.path.join(DDC, "mission.pl"), None, CompileOptions(observations=str(path)))
+    compiled = compile_file(os.path.join(DDC, "mission.pl"), None, DdcOptions(observations=str(path)))
     (warning,) = [w for w in compiled.warnings if "located(coke)" in w]
     assert "never gets a value" in warning and "observe camera_tracker(coke)?" in warning
     assert "mission.pl:" in warning
@@ -83,7 +83,7 @@ def test_a_missing_observation_is_warned_about_with_a_hint(tmp_path, runner):
     assert res.exit_code == 0 and "warning:" in res.stderr and "located(coke)" in res.stderr
     # the complete observations give no warning
     full = compile_file(os.path.join(DDC, "mission.pl"), None,
-                        CompileOptions(observations=os.path.join(SCENARIOS, "mission_kitchen_1.pl")))
+                        DdcOptions(observations=os.path.join(SCENARIOS, "mission_kitchen_1.pl")))
     assert full.warnings == ()
 
 
@@ -91,7 +91,7 @@ def test_a_missing_observation_is_warned_about_with_a_hint(tmp_path, runner):
 def test_a_misspelt_observed_value_is_warned_about_at_its_line(scenario, tmp_path, runner):
     domain = "wandering" if scenario.startswith("wandering") else "mission"
     original = os.path.join(SCENARIOS, scenario)
-    clean = compile_file(os.path.join(DDC, domain + ".pl"), None, CompileOptions(observations=original))
+    clean = compile_file(os.path.join(DDC, domain + ".pl"), None, DdcOptions(observations=original))
     assert clean.warnings == ()  # the paper's observations name only what the domain knows
     lines = open(original).read().split("\n")
     # the first place observed outside a comment, misspelt
@@ -102,7 +102,7 @@ def test_a_misspelt_observed_value_is_warned_about_at_its_line(scenario, tmp_pat
     lines[line - 1] = re.sub(rf"\b{word}\b", typo, lines[line - 1], count=1)
     bad = tmp_path / scenario
     bad.write_text("\n".join(lines))
-    compiled = compile_file(os.path.join(DDC, domain + ".pl"), None, CompileOptions(observations=str(bad)))
+    compiled = compile_file(os.path.join(DDC, domain + ".pl"), None, DdcOptions(observations=str(bad)))
     (warning,) = compiled.warnings
     assert warning.startswith(f"{bad}:{line}:") and f"{typo} in the observed value" in warning
     res = runner.invoke(cli, ["compile", os.path.join(DDC, domain + ".pl"), "--observations", str(bad)])

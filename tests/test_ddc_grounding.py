@@ -6,7 +6,7 @@ import os
 
 import pytest
 
-from symbio.compiler import CompileOptions, compile_file
+from symbio.compiler import DdcOptions, compile_file
 from symbio.compiler.ir.json_form import dumps
 
 from ddc_cases import DDC, PAPER, SCENARIOS, compile_case
@@ -28,7 +28,7 @@ def test_compiling_twice_gives_identical_bytes():
 
 def test_verbose_notes_name_the_clauses_grounded_in_python():
     compiled = compile_file(os.path.join(DDC, "wandering.pl"), None,
-                            CompileOptions(observations=os.path.join(SCENARIOS, "wandering_1.pl")))
+                            DdcOptions(observations=os.path.join(SCENARIOS, "wandering_1.pl")))
     python = [n for n in compiled.notes if "grounded in Python" in n]
     lines = open(os.path.join(DDC, "wandering.pl")).read().splitlines()
     line = next(i for i, text in enumerate(lines, 1) if text.startswith("called:t+1 ~ finite(Weights)"))

@@ -29,7 +29,7 @@ DOMAINS = {
 CASES = [f"{comp}/{name}" for comp, names in DOMAINS.items() for name in names]
 
 # The instances whose joint action spaces exceed the default guard
-# (CompileOptions.max_joint_actions = 16384): RDDL 2018 leaves
+# (RddlOptions.max_joint_actions = 16384): RDDL 2018 leaves
 # max-nondef-actions unbounded and constrains with preconditions, which still
 # allow more than 16384 combinations of tens to hundreds of action fluents.
 # Instance numbers. (Measured with a guard of 131072: AcademicAdvising 11

@@ -17,7 +17,7 @@ import pytest
 
 from symbio.backends import Problem
 from symbio.backends.value_iteration import finite_horizon
-from symbio.compiler import CompileOptions, compile_file
+from symbio.compiler import DdcOptions, compile_file
 
 DOMAINS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "domains")
 DDC = os.path.join(DOMAINS, "ddc")
@@ -59,7 +59,7 @@ def test_vi_gives_the_same_root_q_values_in_rddl_and_ddc(scenario):
     case = EXPECTED["scenarios"][scenario]
     stem = os.path.splitext(scenario)[0]
     ddc = compile_file(os.path.join(DDC, case["domain"]), None,
-                       CompileOptions(observations=os.path.join(DDC, "scenarios", scenario))).model
+                       DdcOptions(observations=os.path.join(DDC, "scenarios", scenario))).model
     domain = os.path.splitext(case["domain"])[0] + ".rddl"
     rddl = compile_file(os.path.join(RDDL, domain), os.path.join(RDDL, "scenarios", stem + ".rddl")).model
     q_ddc = root_q(ddc)

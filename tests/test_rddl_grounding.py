@@ -11,7 +11,7 @@ import pytest
 
 from symbio.compiler.mdp.sampler import FactoredSampler
 from symbio.backends.value_iteration import finite_horizon
-from symbio.compiler import CompileOptions, compile_file
+from symbio.compiler import RddlOptions, compile_file
 from symbio.compiler.mdp.flatten import build_flat
 from symbio.compiler.ir.model import DefaultKind, RewardMode, VarType
 from symbio.compiler.ir.values import format_value
@@ -63,7 +63,7 @@ LIGHTS = dict(
 
 
 def model_of(path, **options):
-    return compile_file(path, None, CompileOptions(**options)).model
+    return compile_file(path, None, RddlOptions(**options)).model
 
 
 def index_of(model, name):

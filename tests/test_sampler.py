@@ -73,14 +73,14 @@ def _outcome_map(r, k, p):
                                     "rddl:IPPC2018/ChromaticDice", "rddl:IPPC2011/SysAdmin"])
 def test_tabulated_and_memoised_cpds_give_the_decision_lists_outcomes(source, monkeypatch):
     """A CPD's table (built up front, or filled as rows meet it) answers as its rules would."""
-    from symbio.compiler import CompileOptions, compile_file
+    from symbio.compiler import DdcOptions, compile_file
     from symbio.compiler.mdp import evaluate
 
     kind, name = source.split(":")
     if kind == "ddc":
         obs = {"mission": "mission_kitchen_1.pl", "wandering": "wandering_1.pl"}[name]
         model = compile_file(os.path.join(DDC, name + ".pl"), None,
-                             CompileOptions(observations=os.path.join(DDC, "scenarios", obs))).model
+                             DdcOptions(observations=os.path.join(DDC, "scenarios", obs))).model
     else:
         from test_rddl_corpus import instance
 

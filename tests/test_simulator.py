@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from symbio.backends import Problem
-from symbio.compiler.mdp.simulator import RandomPolicy, Simulator, vi_policy
+from symbio.backends.value_iteration import vi_policy
+from symbio.compiler.mdp.simulator import RandomPolicy, Simulator
 from symbio.compiler import compile_file
 from symbio.testing import random_model
 

@@ -23,13 +23,12 @@ import time
 import numpy as np
 
 from .. import Decision, Problem, SolveSettings
-from ...compiler.mdp.flatten import build_flat
 from ...errors import LimitError
 from .kernels import FactoredKernel, FlatKernel, flat_kernel
-from .params import DEFAULT_DEPTH, HypeParams
+from .params import DEFAULT_DEPTH, HypeOptions, HypeParams
 from .planner import HypePlanner, PlanResult
 
-__all__ = ["HypeBackend", "HypeParams", "HypePlanner", "PlanResult", "FlatKernel", "FactoredKernel"]
+__all__ = ["HypeBackend", "HypeOptions", "HypeParams", "hype_params", "HypePlanner", "PlanResult", "FlatKernel", "FactoredKernel"]
 
 
 MAX_FLAT_BRANCHING = 512
@@ -51,7 +50,8 @@ def _structure(model):
             model.interm_cpds, model.reward, model.terminal, model.terminal_reward)
 
 
-def _settings_params(model, settings: SolveSettings) -> HypeParams:
+def hype_params(model, settings: SolveSettings) -> HypeParams:
+    """The planner's parameters: the settings' options over HYPE's defaults and the model's horizon."""
     options = dict(settings.options)
     depth = settings.horizon if settings.horizon is not None else options.pop("depth", None)
     if depth is None:
@@ -71,8 +71,9 @@ class HypeBackend:
     """
 
     name = "hype"
-    needs = "sampler"
+    needs = frozenset({"sampler"})
     description = "HYPE Monte Carlo planner (importance-sampled episodes)"
+    options = HypeOptions
 
     def __init__(self):
         self._structure = None
@@ -104,13 +105,11 @@ class HypeBackend:
             k = FactoredKernel(model)
             return k, _factored_roots(k, model), False
         else:
-            limit = min(problem.max_states, params.flat_limit)
             try:
-                flat = build_flat(model, limit, problem.timings)
+                flat = problem.flat_model(params.flat_limit)  # shared with other backends on this problem
             except LimitError:
                 k = FactoredKernel(model)
                 return k, _factored_roots(k, model), False
-            problem.__dict__["flat"] = flat  # Problem.flat is a cached_property: share it with other backends
         k = flat_kernel(flat)
         roots, probs = k.roots()
         return k, (roots, probs), False
@@ -118,7 +117,7 @@ class HypeBackend:
     def solve(self, problem: Problem, settings: SolveSettings) -> Decision:
         t0 = time.perf_counter()
         model = problem.model
-        params = _settings_params(model, settings)
+        params = hype_params(model, settings)
         structure = _structure(model)
         same = self._structure is not None and (self._structure is structure or self._structure == structure)
         kernel, (roots, probs), kept = self._kernel(problem, params, same)

@@ -58,11 +58,11 @@ class Comparison:
 def compare(problem: Problem, settings: SolveSettings, seeds: int, first_seed: int = 0) -> Comparison:
     """Solve ``problem`` exactly once and with HYPE once per seed (fresh sessions)."""
     from .. import get_backend
-    from . import HypeBackend, _settings_params
+    from . import HypeBackend, hype_params
 
     if seeds < 1:
         raise UsageError(f"--seeds must be at least 1 (got {seeds})")
-    params = _settings_params(problem.model, settings)
+    params = hype_params(problem.model, settings)
     exact = SolveSettings(horizon=params.depth, discount=params.discount)
     vi = get_backend("vi").solve(problem, exact)
     q_vi = dict(vi.q)

@@ -62,6 +62,7 @@ import math
 from dataclasses import dataclass, fields
 
 from ...errors import UsageError
+from ...options import option
 
 STORING = ("max", "return", "bellman")
 EXEC_ACTION = ("best", "most")
@@ -141,3 +142,27 @@ class HypeParams:
         values = {k: v for k, v in options.items() if v is not None}
         values.update({k: v for k, v in given.items() if v is not None})
         return cls(**values)
+
+
+@dataclass(frozen=True)
+class HypeOptions:
+    """HYPE's options on the command line (``None``: the default of :class:`HypeParams`)."""
+
+    episodes: int | None = option(None, "episodes per decision (300)", minimum=1)
+    deadline: float | None = option(
+        None, "return the best action after SEC seconds of the call (anytime)", minimum=0, exclusive_minimum=True,
+        metavar="SEC")
+    eps_start: float | None = option(None, "exploration probability of the first episode (0.25)", minimum=0, maximum=1)
+    eps_end: float | None = option(None, "exploration probability of the last episode (0.05)", minimum=0, maximum=1)
+    previous_episodes: int | None = option(None, "samples per depth the estimate uses (100)", minimum=1)
+    decay: float | None = option(None, "weight decay per episode of age (0.015)", minimum=0)
+    first_step_ratio: float | None = option(
+        None, "episodes of a session's first decision, as a multiple of --episodes (1.0)", minimum=0,
+        exclusive_minimum=True)
+    storing: str | None = option(None, "how episode values are backed up (HYPE: max)", choices=STORING)
+    exec_action: str | None = option(None, "the best root action, or the one most often best (most)",
+                                     choices=EXEC_ACTION)
+    unseen: str | None = option(None, "how successor mass no sample reached is valued (explore)", choices=UNSEEN)
+    mode: str | None = option(None, "likelihoods from the flat tables, the factored model, or whichever fits (auto)",
+                              flag="--hype-mode", choices=MODES)
+    max_value: float | None = option(None, "the optimistic value bound (overrides the domain's maxV)")

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 
 from .. import Decision, Problem, SolveSettings, resolve_horizon_discount
 from .solver import VIResult, discounted, finite_horizon
 
-__all__ = ["ValueIterationBackend", "VIResult", "discounted", "finite_horizon", "solve_flat"]
+__all__ = ["ValueIterationBackend", "VIResult", "discounted", "finite_horizon", "solve_flat", "vi_policy"]
 
 
 def solve_flat(flat, horizon: int | None, discount: float, keep_policy: bool = True) -> VIResult:
@@ -21,8 +22,12 @@ class ValueIterationBackend:
     """Needs the enumerable flat model; exact up to floating point."""
 
     name = "vi"
-    needs = "flat"
+    needs = frozenset({"enumerable"})
     description = "exact value iteration on the enumerated state space"
+
+    @dataclass(frozen=True)
+    class options:  # noqa: N801 - the protocol's attribute name
+        """Value iteration has no options of its own (--horizon, --discount, --max-states are common)."""
 
     def solve(self, problem: Problem, settings: SolveSettings) -> Decision:
         horizon, discount = resolve_horizon_discount(problem.model, settings)
@@ -47,3 +52,12 @@ class ValueIterationBackend:
             states=flat.n_states,
             extra={"iterations": result.iterations, "solve_time_s": result.time_s},
         )
+
+
+def vi_policy(problem: Problem, horizon: int, discount: float):
+    """The finite-horizon VI policy of ``problem``, for the simulator (``symbio simulate --policy vi``)."""
+    from ...compiler.mdp.simulator import FlatPolicy
+
+    flat = problem.flat
+    result = finite_horizon(flat, horizon, discount, keep_policy=True)
+    return FlatPolicy(flat, result.policy, result)

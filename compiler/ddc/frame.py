@@ -9,7 +9,7 @@ symbio generates the default instead (DDC.md section 5):
   domain declares a default value for it:
   ``:- symbio_default(effect_navigate(_), none).``
 * ``:- symbio_undefined(Pattern).`` switches matching state variables back to
-  HYPE's undefined semantics, and ``CompileOptions.frame_axioms = False``
+  HYPE's undefined semantics, and ``DdcOptions.frame_axioms = False``
   (``--no-frame-axioms``) does so for every variable.
 """
 

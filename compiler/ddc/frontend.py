@@ -75,7 +75,7 @@ def compile_ddc(path: str, options, timings: dict) -> tuple:
     obs_values = [(_v(o.key), _v(o.value)) for o in observations]
     with phase(timings, "ground"):
         asp = None
-        if getattr(options, "grounder", "asp") == "asp":
+        if options.grounder == "asp":
             from .asp import AspGrounder
 
             asp = AspGrounder(spec.engine, spec.rules, _has_floats(program, obs_values))
@@ -95,7 +95,7 @@ def compile_ddc(path: str, options, timings: dict) -> tuple:
             + observation_hint(spec.rules, var)
         )
     reward_mode = RewardMode.ADDITIVE if options.reward_mode == "additive" else RewardMode.FIRST_MATCH
-    decl = FrameDeclarations(spec.defaults, spec.undefined, generate=getattr(options, "frame_axioms", True))
+    decl = FrameDeclarations(spec.defaults, spec.undefined, generate=options.frame_axioms)
     settings = {
         "discount": spec.discount,
         "horizon": spec.horizon,

@@ -228,12 +228,12 @@ def instance_key(rule: TimedRule, env: Env, path: tuple):
     if rule.dist is not None:
         parts.append(_text(env.resolve(rule.dist)))
     for lit in path:
-        for t in _literal_terms(lit):
+        for t in literal_terms(lit):
             parts.append(_text(env.resolve(t)))
     return tuple(parts)
 
 
-def _literal_terms(lit):
+def literal_terms(lit):
     if isinstance(lit, StaticGoal):
         return (lit.goal,)
     if isinstance(lit, ValueTest):

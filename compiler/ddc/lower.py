@@ -54,7 +54,7 @@ from ..ir.model import (
     Variable,
     VarType,
 )
-from .ground import _literal_terms
+from .ground import literal_terms
 from .rules import literals, term_variables
 from .prolog.terms import Var, to_text
 from ..ir.values import Value, format_value, is_numeric, sort_key
@@ -180,7 +180,7 @@ class _Lowering:
         if hit is None:
             names: dict = {}
             for inner in literals(lit.body):
-                for t in _literal_terms(inner):
+                for t in literal_terms(inner):
                     term_variables(t, names)
             hit = self._negation_free[id(lit)] = tuple(names)
         return hit
@@ -400,7 +400,7 @@ class _Lowering:
 
     def _root(self, model: Model, root_rules, state_vars) -> tuple[InitialState, ...]:
         from ..mdp.evaluate import Batch, Compiler, CPDEvaluator, Tables
-        from ..mdp.flatten import _apply
+        from ..mdp.flatten import branch_on
 
         tables = Tables(model)
         compiler = Compiler(tables)
@@ -416,7 +416,7 @@ class _Lowering:
             cpd = CPD(tuple(root_rules[var]), Default(DefaultKind.UNDEF))
             ev = CPDEvaluator(compiler, cpd, tables.state[j], Layer.NEXT, j, describe)
             try:
-                batch, base, prob = _apply(ev, batch, base, prob, Layer.NEXT, j)
+                batch, base, prob = branch_on(ev, batch, base, prob, Layer.NEXT, j)
             except ModelError as exc:
                 raise GroundingError(f"at the real step: {exc.message}", exc.location) from None
         merged: dict[tuple, float] = {}

@@ -361,11 +361,11 @@ def _expand_chunk(prog: ActionProgram, cur: np.ndarray, Vs: int, Vi: int):
     hits = np.zeros(Vs + Vi, dtype=np.int64)
     for k, ev in enumerate(prog.interm):
         before = ev.default_rows
-        batch, base, prob = _apply(ev, batch, base, prob, Layer.INTERM, k)
+        batch, base, prob = branch_on(ev, batch, base, prob, Layer.INTERM, k)
         hits[Vs + k] += ev.default_rows - before
     for j, ev in enumerate(prog.next):
         before = ev.default_rows
-        batch, base, prob = _apply(ev, batch, base, prob, Layer.NEXT, j)
+        batch, base, prob = branch_on(ev, batch, base, prob, Layer.NEXT, j)
         hits[j] += ev.default_rows - before
     if prog.reward_needs_branches:
         r = full(prog.reward(batch), batch.n, float)
@@ -375,7 +375,7 @@ def _expand_chunk(prog: ActionProgram, cur: np.ndarray, Vs: int, Vi: int):
     return batch.nxt, base, prob, rsum, hits
 
 
-def _apply(ev: CPDEvaluator, batch: Batch, base, prob, layer: Layer, col: int):
+def branch_on(ev: CPDEvaluator, batch: Batch, base, prob, layer: Layer, col: int):
     """Evaluate one variable on every branch and split branches by its outcomes."""
     r, k, p = ev.outcomes(batch)
     n = batch.n

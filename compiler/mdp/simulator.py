@@ -156,12 +156,3 @@ def _is_false(e) -> bool:
     from ..ir.expr import Const
 
     return isinstance(e, Const) and not e.value
-
-
-def vi_policy(problem, horizon: int, discount: float) -> FlatPolicy:
-    """The finite-horizon VI policy of ``problem`` (a :class:`~symbio.backends.Problem`)."""
-    from ...backends.value_iteration import finite_horizon
-
-    flat = problem.flat
-    result = finite_horizon(flat, horizon, discount, keep_policy=True)
-    return FlatPolicy(flat, result.policy, result)

@@ -6,3 +6,33 @@ AST: ``ast``), ``ground`` and ``fold`` (grounding, constant folding), ``lift``
 ``actions`` and ``bounds`` (joint actions under the preconditions).
 ``frontend`` runs them.
 """
+
+from __future__ import annotations
+
+from .options import RddlOptions
+
+__all__ = ["RddlOptions", "FRONT_END"]
+
+
+class RddlFrontEnd:
+    """RDDL (IPPC 2011-2018), read with pyrddl or pyRDDLGym's parser."""
+
+    name = "rddl"
+    title = "RDDL, a domain file and an instance file"
+    extensions = (".rddl",)
+    options = RddlOptions
+    takes_instance = True
+
+    def recognises(self, head: str) -> bool:
+        return "domain " in head and "{" in head and ("pvariables" in head or "requirements" in head)
+
+    def compile(self, path: str, instance: str | None, options: RddlOptions):
+        from ..frontends import Compiled
+        from .frontend import compile_rddl
+
+        timings: dict[str, float] = {}
+        model, notes = compile_rddl(path, instance, options, timings)
+        return Compiled(model, self.name, timings, tuple(notes))
+
+
+FRONT_END = RddlFrontEnd()

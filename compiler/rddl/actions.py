@@ -13,7 +13,7 @@ non-default (fluent, value) choices in fluent order:
 * each joint action keeps, as its precondition, what the constraints still
   ask of the state once its action values are substituted; combinations whose
   residual is false on its face are dropped;
-* a guard (``CompileOptions.max_joint_actions``) stops with a
+* a guard (``RddlOptions.max_joint_actions``) stops with a
   :class:`~symbio.errors.LimitError` that says how large the space is.
 
 Labels read like RDDL: ``reboot(c1)``, ``move(r1, @up)``, several joined as
@@ -314,14 +314,14 @@ class JointActions:
             visits += 1
             if visits > visit_limit:
                 raise LimitError(f"the joint actions of {self.where} take too long to enumerate ({self._space()});"
-                                 " raise --max-joint-actions (CompileOptions.max_joint_actions) or lower max-nondef-actions")
+                                 " raise --max-joint-actions (RddlOptions.max_joint_actions) or lower max-nondef-actions")
             action = self._action(dict(chosen), chosen)
             if action is not None:
                 actions.append(action)
                 if len(actions) > self.limit:
                     raise LimitError(
                         f"{self.where} has more than {self.limit} joint actions ({self._space()} prune them);"
-                        " raise --max-joint-actions (CompileOptions.max_joint_actions), or lower max-nondef-actions in the instance")
+                        " raise --max-joint-actions (RddlOptions.max_joint_actions), or lower max-nondef-actions in the instance")
             if len(chosen) >= self.max_nondef:
                 continue
             as_dict = dict(chosen)

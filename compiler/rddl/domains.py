@@ -7,7 +7,7 @@ every value a cpf can produce from the values known so far, until nothing is
 new. A rule is evaluated exactly, once per combination of the values of the
 variables it reads (so ``if (x < 5) then x + 1 else x`` stops at 5), or by
 sound bounds when there are too many combinations. When a fluent's values keep
-growing past ``CompileOptions.max_int_values``, it is refused with a
+growing past ``RddlOptions.max_int_values``, it is refused with a
 :class:`~symbio.errors.GroundingError` naming it.
 
 Integer action fluents take their range from bounds in the action

@@ -11,7 +11,7 @@ The phases, each a module and a named timer (``symbio compile --timings``):
 7. ``actions``  :mod:`.rddl_actions` joint actions under max-nondef-actions and the preconditions
 
 What RDDL means is kept: every state fluent needs a cpf (the CPD default is
-``ERROR``) unless ``CompileOptions.persistence`` asks for generated frame
+``ERROR``) unless ``RddlOptions.persistence`` asks for generated frame
 axioms (``PERSIST``, ``generated=True``); a cpf whose last branch keeps the
 fluent's value (``else running(?x)``) becomes the author's own ``PERSIST``
 default. Rewards are additive (``RewardMode.ADDITIVE``), split into their

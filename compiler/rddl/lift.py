@@ -75,7 +75,7 @@ class Lifter:
             raise LimitError(
                 f"lifting the random sub-expressions gives more than {self.max_outcomes} outcomes"
                 f" (in {self.low.context}); every occurrence of a distribution is an independent draw,"
-                " so their combinations multiply (raise CompileOptions.max_lifted_outcomes)",
+                " so their combinations multiply (raise --max-lifted-outcomes)",
                 self.low.location,
             )
 
