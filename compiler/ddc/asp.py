@@ -25,7 +25,8 @@ import re
 from dataclasses import dataclass
 
 from ...errors import GroundingError
-from .prolog.engine import Engine, Env, from_value, to_value
+from .prolog.bridge import from_value, to_value
+from .prolog.engine import Engine, Env
 from .ground import Instance, Reach
 from .rules import (
     ADM,

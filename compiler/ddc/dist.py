@@ -10,7 +10,8 @@ from __future__ import annotations
 
 from ...errors import GroundingError
 from .prolog.builtins import evaluate
-from .prolog.engine import Env, is_ground, to_value
+from .prolog.bridge import to_value
+from .prolog.engine import Env, is_ground
 from .prolog.terms import Struct, Term, proper_list, to_text
 from ..ir.values import Value
 

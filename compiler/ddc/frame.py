@@ -18,7 +18,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ...errors import GroundingError, Location
-from .prolog.engine import Env, from_value, to_value, unify
+from .prolog.bridge import from_value, to_value
+from .prolog.engine import Env, unify
 from ..ir.model import Default, DefaultKind
 from .prolog.terms import Term, to_text
 from ..ir.values import Value

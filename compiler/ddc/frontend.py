@@ -156,7 +156,8 @@ def unknown_observed_values(program, observations) -> list[str]:
 
 def _fact_arguments(program) -> set:
     """The ground arguments of the static facts: the things the domain talks about."""
-    from .prolog.engine import is_ground, Env, to_value
+    from .prolog.bridge import to_value
+    from .prolog.engine import is_ground, Env
 
     out = set()
     for clause in program.clauses:
@@ -193,7 +194,7 @@ def _has_floats(program, obs_values) -> bool:
 
 
 def _v(t: Term):
-    from .prolog.engine import to_value
+    from .prolog.bridge import to_value
 
     return to_value(t)
 

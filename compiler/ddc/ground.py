@@ -16,7 +16,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from ...errors import GroundingError
-from .prolog.engine import Engine, Env, from_value, to_value, unify
+from .prolog.bridge import from_value, instantiate, to_value
+from .prolog.engine import Engine, Env, unify
 from .rules import (
     ADM,
     MAXV,
@@ -34,7 +35,7 @@ from .rules import (
     TimedRule,
     ValueTest,
 )
-from .prolog.terms import Atom, Number, String, Struct, Term, Var
+from .prolog.terms import Atom, Struct, Term, Var
 from ..ir.values import Compound, Value, sort_key
 
 
@@ -126,19 +127,6 @@ class Instance:
         if v is None:
             v = self.values[name] = to_value(self.env.resolve(Var(name)))
         return v
-
-
-def instantiate(t: Term, binding) -> Value:
-    """``t`` with its variables replaced through ``binding(name) -> Value``, as a Value."""
-    if isinstance(t, Atom):
-        return t.name
-    if isinstance(t, Var):
-        return binding(t.name)
-    if isinstance(t, Struct):
-        return Compound(t.functor, tuple(instantiate(a, binding) for a in t.args))
-    if isinstance(t, (Number, String)):
-        return t.value
-    raise GroundingError(f"cannot instantiate {t!r}")
 
 
 class PythonGrounder:

@@ -17,7 +17,8 @@ import numpy as np
 
 from ...errors import GroundingError, ModelError
 from .dist import distribution
-from .prolog.engine import Env, to_value
+from .prolog.bridge import to_value
+from .prolog.engine import Env
 from .frame import FrameDeclarations, default_for
 from .ground import Grounding, Instance, PythonGrounder, head_value
 from .rules import (
@@ -455,7 +456,8 @@ class _Lowering:
 
 def observation_hint(rules, var: Value) -> str:
     """``; observe KEY?`` when an observation-copy rule would give ``var`` a value."""
-    from .prolog.engine import from_value, unify as _unify
+    from .prolog.bridge import from_value
+    from .prolog.engine import unify as _unify
 
     for rule in rules:
         if rule.kind != NEXT:

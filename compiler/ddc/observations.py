@@ -23,6 +23,7 @@ import re
 from dataclasses import dataclass, field
 
 from ...errors import Location, ParseError, UsageError
+from .prolog.bridge import from_value
 from .prolog.reader import EOF, ERR, KIND, LAYOUT, NAME, PUNCT, QUOTED, START, STOP, VALUE, OperatorTable, read_source, read_term, tokenize
 from .prolog.terms import NOWHERE, Atom, Number, String, Struct, Term, Var, list_items, to_text
 
@@ -240,10 +241,8 @@ def _read_json(text: str, file: str, ops: OperatorTable) -> list[Observation]:
 
 def _json_value(value, text: str, start: int, stop: int, file: str, ops: OperatorTable, key_pos: int) -> Term:
     loc = Location(file, *_line_col(text, start))
-    if isinstance(value, bool):
-        return Atom("true" if value else "false", loc)
-    if isinstance(value, (int, float)):
-        return Number(value, loc)
+    if isinstance(value, (bool, int, float)):   # JSON's own scalars are IR values
+        return from_value(value, loc)
     if isinstance(value, str):
         return _json_term(value, text, start, stop, file, ops)
     raise ParseError("an observed value must be a string of Prolog term text, a number or a boolean",

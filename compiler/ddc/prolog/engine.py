@@ -21,9 +21,8 @@ import itertools
 from collections import defaultdict
 from typing import Iterator
 
-from ....errors import GroundingError, Location
-from .terms import NOWHERE, Atom, Number, String, Struct, Term, Var, location
-from ...ir.values import Compound, Value
+from ....errors import GroundingError
+from .terms import Atom, Number, String, Struct, Term, Var, location
 
 # The control constructs the solver runs itself (everything else a goal can
 # call is a clause of the program or a builtin of :mod:`.builtins`).
@@ -132,32 +131,6 @@ def order_key(t: Term, env: Env | None = None):
     if isinstance(t, String):
         return (4, t.value)
     return (5, len(t.args), t.functor, tuple(order_key(a, env) for a in t.args))
-
-
-# --- conversion to IR values ---------------------------------------------------------
-
-
-def to_value(t: Term) -> Value:
-    """A ground syntax term as an IR value (atoms become ``str``)."""
-    if isinstance(t, Atom):
-        return t.name
-    if isinstance(t, Number):
-        return t.value
-    if isinstance(t, String):
-        return t.value
-    if isinstance(t, Struct):
-        return Compound(t.functor, tuple(to_value(a) for a in t.args))
-    raise GroundingError(f"variable {t} is not bound to a value", location(t))
-
-
-def from_value(v: Value, loc: Location = NOWHERE) -> Term:
-    if isinstance(v, Compound):
-        return Struct(v.functor, tuple(from_value(a, loc) for a in v.args), loc)
-    if isinstance(v, bool):
-        return Atom("true" if v else "false", loc)
-    if isinstance(v, (int, float)):
-        return Number(v, loc)
-    return Atom(v, loc)
 
 
 # --- the engine -------------------------------------------------------------------------
