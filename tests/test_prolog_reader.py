@@ -14,14 +14,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from symbio.compiler.ddc.prolog.reader import (
-    OperatorTable,
-    ReadClause,
-    TermReader,
-    read_term,
-    read_terms,
-    tokenize,
-)
+from symbio.compiler.ddc.prolog.lexer import tokenize
+from symbio.compiler.ddc.prolog.operators import OperatorTable
+from symbio.compiler.ddc.prolog.reader import ReadClause, TermReader, read_term, read_terms
 from symbio.compiler.ddc.prolog.terms import Atom, Number, String, Struct, Term, Var, conjuncts, make_list
 from symbio.errors import Location, ParseError
 

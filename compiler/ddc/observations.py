@@ -24,7 +24,9 @@ from dataclasses import dataclass, field
 
 from ...errors import Location, ParseError, UsageError
 from .prolog.bridge import from_value
-from .prolog.reader import EOF, ERR, KIND, LAYOUT, NAME, PUNCT, QUOTED, START, STOP, VALUE, OperatorTable, read_source, read_term, tokenize
+from .prolog.lexer import EOF, ERR, KIND, LAYOUT, NAME, PUNCT, QUOTED, START, STOP, VALUE, tokenize
+from .prolog.operators import OperatorTable
+from .prolog.reader import read_source, read_term
 from .prolog.terms import NOWHERE, Atom, Number, String, Struct, Term, Var, list_items, to_text
 
 FORMATS = ("list", "lines", "json")

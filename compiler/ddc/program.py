@@ -31,7 +31,8 @@ from types import MappingProxyType
 from typing import Mapping, Union
 
 from ...errors import Location, ParseError, UsageError
-from .prolog.reader import OperatorTable, ReadClause, TermReader, directive_goal, paused_gc, read_source
+from .prolog.operators import OperatorTable
+from .prolog.reader import ReadClause, TermReader, directive_goal, paused_gc, read_source
 from .prolog.terms import NOWHERE, Atom, Number, String, Struct, Term, Var, to_text
 
 TRUE = Atom("true")

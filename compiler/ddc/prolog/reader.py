@@ -1,7 +1,7 @@
-"""Reading Prolog text: a tokenizer and an operator-precedence parser.
+"""Reading Prolog text: an operator-precedence parser over :mod:`.lexer`'s tokens.
 
 DDC domains are Prolog text (ISO term syntax) with extra operators, so this
-module reads ISO terms into the located syntax tree of :mod:`.prolog_terms`:
+module reads ISO terms into the located syntax tree of :mod:`.terms`:
 
 * :func:`read_terms` reads every clause of a file (each a :class:`ReadClause`
   with its location, source text and variable names) and applies the file's
@@ -9,377 +9,30 @@ module reads ISO terms into the located syntax tree of :mod:`.prolog_terms`:
 * :func:`read_term` reads one term with an optional final period (used for
   observations);
 * :class:`TermReader` reads clause by clause with a live operator table, which
-  is what the loader needs to follow ``include`` directives in place;
-* :class:`OperatorTable` is the table, :meth:`OperatorTable.ddc` the default
-  (ISO, the usual SWI/YAP declaration operators, and DDC's ``:=``, ``<-``,
-  ``~``, ``~=``, ``pr`` and ``:`` at 200 xfy so ``h:t+1`` is ``(h:t)+1``).
+  is what the loader needs to follow ``include`` directives in place.
 
-Every problem is a :class:`~symbio.errors.ParseError` located at the offending
-token. Deliberate choices where Prolog systems differ:
+The operator table is :class:`~.operators.OperatorTable`. Every problem is a
+:class:`~symbio.errors.ParseError` located at the offending token. Deliberate
+choices where Prolog systems differ (lexical ones are listed in :mod:`.lexer`):
 
 * an argument or list element is read at priority 999, so ``f(a :- b)`` needs
   parentheses (ISO; SWI is laxer);
-* an infix ``|`` reads as ``;`` (YAP, which HYPE runs on; SWI 7 keeps ``'|'``);
-* ``1e10`` is a float as in SWI and YAP (ISO wants ``1.0e10``); ``1.e3`` is not;
-* ``0''`` (one quote) is accepted as well as ``0'''`` for the code of ``'``;
-* back-quoted text reads as a :class:`~.prolog_terms.String`;
-* quoted atoms may span lines; ``\\xHH`` and octal escapes may omit the
-  closing backslash.
+* an infix ``|`` reads as ``;`` (YAP, which HYPE runs on; SWI 7 keeps ``'|'``).
 """
 
 from __future__ import annotations
 
-import bisect
 import gc
-import re
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Iterator
 
 from ....errors import Location, ParseError
+from .lexer import (
+    COL, END, EOF, ERR, KIND, LAYOUT, LINE, NAME, NUM, PUNCT, QUOTED, START, STOP, STR, VALUE, VAR, Locator, describe, tokenize,
+)
+from .operators import OperatorTable, apply_op_directive
 from .terms import Atom, Number, String, Struct, Term, Var
-
-# ---------------------------------------------------------------------------
-# The operator table
-
-PREFIX_TYPES = ("fy", "fx")
-INFIX_TYPES = ("xfx", "xfy", "yfx")
-POSTFIX_TYPES = ("xf", "yf")
-OP_TYPES = PREFIX_TYPES + INFIX_TYPES + POSTFIX_TYPES
-
-_ISO_AND_COMMON = (
-    (1200, "xfx", (":-", "-->")),
-    (1200, "fx", (":-", "?-")),
-    (1150, "fx", ("dynamic", "discontiguous", "initialization", "meta_predicate",
-                  "module_transparent", "multifile", "public", "thread_local", "table")),
-    (1100, "xfy", (";", "|")),
-    (1050, "xfy", ("->", "*->")),
-    (1000, "xfy", (",",)),
-    (900, "fy", ("\\+",)),
-    (600, "xfy", (":",)),
-    (700, "xfx", ("=", "\\=", "==", "\\==", "@<", "@>", "@=<", "@>=", "=..", "is",
-                  "=:=", "=\\=", "<", ">", "=<", ">=", "=@=", "\\=@=")),
-    (500, "yfx", ("+", "-", "/\\", "\\/", "xor")),
-    (400, "yfx", ("*", "/", "//", "rem", "mod", "div", "<<", ">>")),
-    (200, "xfx", ("**",)),
-    (200, "xfy", ("^",)),
-    (200, "fy", ("-", "+", "\\")),
-    (1, "fx", ("$",)),
-)
-
-# DDC's operators (docs: /work/shared/DDC.md, section 1). `:` replaces ISO's 600.
-_DDC = (
-    (1100, "xfx", (":=", "<-")),
-    (1101, "xfx", ("pr",)),
-    (690, "xfx", ("~",)),
-    (681, "xfx", ("~=",)),
-    (200, "xfy", (":",)),
-)
-
-
-class OperatorTable:
-    """Prefix, infix and postfix operator definitions, by name.
-
-    Each entry keeps the maximum priorities of the operator's arguments, which
-    is all the parser needs: ``prefix[name] = (priority, type, arg_max)``,
-    ``infix[name] = (priority, type, left_max, right_max)``,
-    ``postfix[name] = (priority, type, left_max)``. The table is mutable (an
-    ``op/3`` directive changes it); :meth:`copy` before sharing.
-
-    ``OperatorTable()`` is the DDC default table; ``OperatorTable(())`` is
-    empty; ``definitions`` are ``(priority, type, names)`` triples.
-    """
-
-    __slots__ = ("prefix", "infix", "postfix")
-
-    def __init__(self, definitions=None):
-        if definitions is None:
-            definitions = _ISO_AND_COMMON + _DDC
-        self.prefix: dict[str, tuple[int, str, int]] = {}
-        self.infix: dict[str, tuple[int, str, int, int]] = {}
-        self.postfix: dict[str, tuple[int, str, int]] = {}
-        for priority, kind, names in definitions:
-            for name in names:
-                self.add(priority, kind, name)
-
-    @classmethod
-    def iso(cls) -> "OperatorTable":
-        """The ISO table plus the declaration operators SWI and YAP predefine."""
-        return cls(_ISO_AND_COMMON)
-
-    @classmethod
-    def ddc(cls) -> "OperatorTable":
-        """The default for DDC files: :meth:`iso` with DDC's operators on top."""
-        return cls(_ISO_AND_COMMON + _DDC)
-
-    def copy(self) -> "OperatorTable":
-        new = OperatorTable(())
-        new.prefix = dict(self.prefix)
-        new.infix = dict(self.infix)
-        new.postfix = dict(self.postfix)
-        return new
-
-    def add(self, priority: int, kind: str, name: str) -> None:
-        """Define (or, with priority 0, remove) one operator, as ``op/3`` does."""
-        if not isinstance(priority, int) or not 0 <= priority <= 1200:
-            raise ValueError(f"operator priority must be an integer in 0..1200, not {priority!r}")
-        if kind not in OP_TYPES:
-            raise ValueError(f"operator type must be one of {', '.join(OP_TYPES)}, not {kind!r}")
-        if kind in PREFIX_TYPES:
-            table = self.prefix
-            entry = (priority, kind, priority if kind == "fy" else priority - 1)
-        elif kind in INFIX_TYPES:
-            table = self.infix
-            left = priority if kind == "yfx" else priority - 1
-            right = priority if kind == "xfy" else priority - 1
-            entry = (priority, kind, left, right)
-        else:
-            table = self.postfix
-            entry = (priority, kind, priority if kind == "yf" else priority - 1)
-        if priority == 0:
-            table.pop(name, None)
-        else:
-            table[name] = entry
-
-    def definitions(self, name: str) -> list[tuple[int, str]]:
-        """Every ``(priority, type)`` of ``name``, prefix first."""
-        out = []
-        for table in (self.prefix, self.infix, self.postfix):
-            if name in table:
-                out.append(table[name][:2])
-        return out
-
-    def is_op(self, name: str) -> bool:
-        return name in self.prefix or name in self.infix or name in self.postfix
-
-
-# ---------------------------------------------------------------------------
-# Tokens
-
-# One pattern for every token, each match optionally preceded by blanks (group
-# `ws`). Alternatives are ordered by frequency where order does not matter; it
-# matters for: comments before graphic tokens, `end` before graphic tokens,
-# floats and `0'c` before integers, the `bad*` catch-alls last.
-_TOKEN_RE = re.compile(
-    r"""
-    (?P<ws>[ \t\r\n]*)
-    (?:(?P<name>[a-z][A-Za-z0-9_]*)
-    |(?P<punct>[()\[\]{},|])
-    |(?P<var>[A-Z_][A-Za-z0-9_]*)
-    |(?P<layout>\s+)
-    |(?P<comment>%[^\n]*)
-    |(?P<block>/\*.*?\*/)
-    |(?P<badblock>/\*)
-    |(?P<end>\.(?=\s|%|\Z))
-    |(?P<graphic>[\#$&*+\-./:<=>?@^~\\]+)
-    |(?P<float>\d+\.\d+(?:[eE][+-]?\d+)?|\d+[eE][+-]?\d+)
-    |(?P<based>0(?:x[0-9a-fA-F]+|o[0-7]+|b[01]+))
-    |(?P<char>0'(?:\\(?:x[0-9a-fA-F]*\\?|[0-7]+\\?|.)|''|[^\n]))
-    |(?P<badchar>0')
-    |(?P<int>\d+)
-    |(?P<quoted>'(?:[^'\\]|''|\\(?:x[0-9a-fA-F]*\\|[0-7]+\\|.))*')
-    |(?P<string>"(?:[^"\\]|""|\\(?:x[0-9a-fA-F]*\\|[0-7]+\\|.))*")
-    |(?P<backq>`(?:[^`\\]|``|\\(?:x[0-9a-fA-F]*\\|[0-7]+\\|.))*`)
-    |(?P<solo>[!;])
-    |(?P<badquote>['"`])
-    |(?P<bad>.))
-    """,
-    re.VERBOSE | re.DOTALL,
-)
-
-_GROUP_NAMES = [None] * (_TOKEN_RE.groups + 1)
-for _name, _index in _TOKEN_RE.groupindex.items():
-    _GROUP_NAMES[_index] = _name
-
-_ESCAPE_RE = re.compile(r"\\(?:x([0-9a-fA-F]*)\\?|([0-7]+)\\?|(.))", re.DOTALL)
-_SIMPLE_ESCAPES = {
-    "a": "\a", "b": "\b", "f": "\f", "n": "\n", "r": "\r", "t": "\t", "v": "\v",
-    "e": "\x1b", "s": " ", "\\": "\\", "'": "'", '"': '"', "`": "`",
-    "\n": "",  # a backslash before a line end continues the text on the next line
-}
-
-# Token kinds.
-NAME, VAR, NUM, STR, PUNCT, END, EOF, ERR = "name", "var", "number", "string", "punct", "end", "eof", "error"
-
-# A token is a plain tuple (the reader makes hundreds of thousands of them):
-# (kind, value, start, stop, line, col, layout_before, quoted). ``value`` is the
-# ParseError of an ERR token; ``layout_before`` is true after layout, a comment
-# or at the start of the text (what tells ``f(`` from ``f (``).
-KIND, VALUE, START, STOP, LINE, COL, LAYOUT, QUOTED = range(8)
-
-_SKIP = frozenset(("layout", "comment", "block"))
-_MULTILINE = frozenset(("layout", "block", "quoted", "string", "backq"))
-_SIMPLE_KINDS = {"name": NAME, "graphic": NAME, "solo": NAME, "var": VAR, "punct": PUNCT, "end": END}
-_BASES = {"x": 16, "o": 8, "b": 2}
-
-
-def describe(tok: tuple) -> str:
-    """A token as an error message names it."""
-    kind, value = tok[KIND], tok[VALUE]
-    if kind == END:
-        return "end of clause `.`"
-    if kind == EOF:
-        return "end of file"
-    if kind == VAR:
-        return f"variable `{value}`"
-    if kind == NUM:
-        return f"number `{value}`"
-    if kind == STR:
-        return "a string"
-    if kind == NAME and tok[QUOTED]:
-        return f"atom '{value}'"
-    return f"`{value}`"
-
-
-class _Locator:
-    """Maps character offsets to 1-based (line, column) in one text (for the rare cases
-    where a position inside a token, or after one, is needed)."""
-
-    def __init__(self, text: str, file: str):
-        self.file = file
-        self.text = text
-        self._starts: list[int] | None = None
-
-    def line_col(self, pos: int) -> tuple[int, int]:
-        if self._starts is None:
-            self._starts = [0] + [m.end() for m in re.finditer("\n", self.text)]
-        i = bisect.bisect_right(self._starts, pos) - 1
-        return i + 1, pos - self._starts[i] + 1
-
-    def at(self, pos: int) -> Location:
-        return Location(self.file, *self.line_col(pos))
-
-
-def tokenize(text: str, file: str, start: int = 0, stop: int | None = None) -> list[tuple]:
-    """The tokens of ``text[start:stop]``, ending with EOF tokens.
-
-    Locations are those in the whole ``text``. A lexical error does not raise
-    here: it becomes an ERR token (its value the ParseError) and ends the
-    list, so the parser reports errors in text order.
-    """
-    if stop is None:
-        stop = len(text)
-    locate = _Locator(text, file)
-    tokens: list[tuple] = []
-    append = tokens.append
-    line, col = locate.line_col(start)
-    line_start = start - col + 1
-    layout = True
-    simple = _SIMPLE_KINDS
-    names = _GROUP_NAMES
-    for m in _TOKEN_RE.finditer(text, start, stop):
-        group = m.lastindex
-        kind = names[group]
-        pos, end = m.span(group)
-        blank = m.start()
-        if blank < pos:
-            layout = True
-            newlines = text.count("\n", blank, pos)
-            if newlines:
-                line += newlines
-                line_start = text.rfind("\n", blank, pos) + 1
-        if kind in _SKIP:
-            layout = True
-        else:
-            col = pos - line_start + 1
-            if kind in simple:
-                append((simple[kind], text[pos:end], pos, end, line, col, layout, False))
-            else:
-                tok = _special_token(kind, m, text, file, line, col, layout, locate)
-                append(tok)
-                if tok[KIND] == ERR:
-                    break
-            layout = False
-        if kind in _MULTILINE:
-            newlines = text.count("\n", pos, end)
-            if newlines:
-                line += newlines
-                line_start = text.rfind("\n", pos, end) + 1
-    else:
-        line, col = locate.line_col(stop)
-    eof = (EOF, None, stop, stop, line, col, True, False)
-    tokens.extend((eof, eof, eof))   # lookahead past the end sees EOF
-    return tokens
-
-
-def _special_token(kind: str, m: re.Match, text: str, file: str, line: int, col: int,
-                   layout: bool, locate: _Locator) -> tuple:
-    """Numbers, quoted text and lexical errors."""
-    pos, end = m.span(kind)
-    source = m.group(kind)
-
-    def error(message: str, at: int = pos) -> tuple:
-        where = (line, col) if at == pos else locate.line_col(at)
-        return (ERR, ParseError(message, Location(file, *where)), pos, end, where[0], where[1], layout, False)
-
-    if kind == "int" or kind == "based":
-        try:
-            value = int(source, 10) if kind == "int" else int(source[2:], _BASES[source[1]])
-        except ValueError:   # Python refuses to convert very long decimal literals
-            return error(f"integer literal too long ({len(source)} digits)")
-        return (NUM, value, pos, end, line, col, layout, False)
-    if kind == "float":
-        value = float(source)
-        if value == float("inf"):
-            return error(f"float literal {source} is out of range")
-        return (NUM, value, pos, end, line, col, layout, False)
-    if kind in ("quoted", "string", "backq"):
-        quote = source[0]
-        value = _unquote(source[1:-1], quote)
-        if isinstance(value, tuple):   # a bad escape: its offset inside the quotes, its text
-            offset, escape = value
-            return error(f"bad escape sequence `{escape}`", pos + 1 + offset)
-        if kind == "quoted":
-            return (NAME, value, pos, end, line, col, layout, True)
-        return (STR, value, pos, end, line, col, layout, False)
-    if kind == "char":
-        body = source[2:]
-        if body.startswith("\\"):
-            decoded = _escape(_ESCAPE_RE.match(body))
-            if not decoded:   # also the line continuation, which has no code
-                return error(f"bad escape sequence `{body[:4]}` in a character code", pos + 2)
-            return (NUM, ord(decoded), pos, end, line, col, layout, False)
-        return (NUM, ord(body[0]), pos, end, line, col, layout, False)
-    if kind == "badchar":
-        return error("missing character after `0'`")
-    if kind == "badquote":
-        what = {"'": "quoted atom", '"': "string", "`": "back-quoted text"}[source]
-        return error(f"unterminated {what}: the {source} here is never closed")
-    if kind == "badblock":
-        return error("unterminated block comment: `/*` without `*/`")
-    return error(f"unexpected character {source!r}")
-
-
-def _unquote(body: str, quote: str) -> str | tuple[int, str]:
-    """The value of quoted text (between the quotes), or (offset, text) of a bad escape."""
-    if "\\" not in body:
-        return body.replace(quote + quote, quote)
-    out = []
-    pos = 0
-    for m in _ESCAPE_RE.finditer(body):
-        decoded = _escape(m)
-        if decoded is None:
-            return m.start(), m.group()
-        out.append(body[pos:m.start()].replace(quote + quote, quote))
-        out.append(decoded)
-        pos = m.end()
-    out.append(body[pos:].replace(quote + quote, quote))
-    return "".join(out)
-
-
-def _escape(m: re.Match | None) -> str | None:
-    if m is None:
-        return None
-    hexa, octal, other = m.groups()
-    try:
-        if hexa is not None:
-            return chr(int(hexa, 16)) if hexa else None
-        if octal is not None:
-            return chr(int(octal, 8))
-    except (ValueError, OverflowError):
-        return None
-    return _SIMPLE_ESCAPES.get(other)
-
 
 # ---------------------------------------------------------------------------
 # The parser
@@ -484,7 +137,7 @@ class _Parser:
         if tok[KIND] != END:
             if tok[KIND] == EOF:
                 last = self.toks[self.i - 1]
-                line, col = _Locator(self.text, self.file).line_col(last[STOP])
+                line, col = Locator(self.text, self.file).line_col(last[STOP])
                 raise ParseError("missing `.` at the end of the clause", Location(self.file, line, col))
             raise self._operator_expected(tok)
         self.i += 1
@@ -706,7 +359,7 @@ class _Parser:
 
     def _empty_brackets(self, name: str, opener: tuple) -> Term:
         """``[]`` or ``{}``, or the compound ``{}(X)`` / ``[](X)`` when ``(`` follows at once
-        (SWI's reading, and how :func:`~.prolog_terms.to_text` writes ``'{}'(X)``)."""
+        (SWI's reading, and how :func:`~.terms.to_text` writes ``'{}'(X)``)."""
         nxt = self.toks[self.i]
         if nxt[KIND] == PUNCT and nxt[VALUE] == "(" and not nxt[LAYOUT]:
             self.i += 1
@@ -735,57 +388,7 @@ def paused_gc():
 
 
 # ---------------------------------------------------------------------------
-# Directives the reader itself obeys
-
-def apply_op_directive(goal: Term, ops: OperatorTable) -> bool:
-    """Apply every ``op(P, T, Names)`` of a directive's goal (a conjunction) to ``ops``.
-
-    Returns whether the goal held an ``op/3``; raises ParseError (located at
-    the ``op`` term) when one is malformed.
-    """
-    found = False
-    for g in _conjunction(goal):
-        if not (isinstance(g, Struct) and g.functor == "op" and g.arity == 3):
-            continue
-        found = True
-        priority, kind, names = g.args
-        if not isinstance(priority, Number) or not isinstance(priority.value, int):
-            raise ParseError("op/3: the priority must be an integer 0..1200", g.loc)
-        if not isinstance(kind, Atom):
-            raise ParseError("op/3: the type must be an atom such as xfx", g.loc)
-        for name in _op_names(names, g):
-            if name == "," or name == "|" and priority.value < 1001 and priority.value != 0:
-                raise ParseError(f"op/3: `{name}` cannot be given priority {priority.value}", g.loc)
-            try:
-                ops.add(priority.value, kind.name, name)
-            except ValueError as exc:
-                raise ParseError(f"op/3: {exc}", g.loc) from None
-    return found
-
-
-def _op_names(names: Term, directive: Struct) -> list[str]:
-    if isinstance(names, Atom) and names.name != "[]":
-        return [names.name]
-    out = []
-    t = names
-    while isinstance(t, Struct) and t.functor == "." and t.arity == 2:
-        if not isinstance(t.args[0], Atom):
-            raise ParseError("op/3: operator names must be atoms", directive.loc)
-        out.append(t.args[0].name)
-        t = t.args[1]
-    if not (isinstance(t, Atom) and t.name == "[]"):
-        raise ParseError("op/3: the names must be an atom or a list of atoms", directive.loc)
-    return out
-
-
-def _conjunction(t: Term) -> list[Term]:
-    out = []
-    while isinstance(t, Struct) and t.functor == "," and t.arity == 2:
-        out.append(t.args[0])
-        t = t.args[1]
-    out.append(t)
-    return out
-
+# Directives
 
 def directive_goal(term: Term) -> Term | None:
     """The goal of ``:- G`` or ``?- G``, else None."""
