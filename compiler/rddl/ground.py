@@ -16,6 +16,7 @@ name (``c1``) and enum literals with their ``@`` (``@high``).
 from __future__ import annotations
 
 import itertools
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 from ...errors import GroundingError, Location
@@ -299,7 +300,10 @@ class Lowerer:
     """Grounds deterministic RDDL formulas to IR expressions under variable bindings.
 
     ``context`` names what is being grounded (``the cpf of running'``) for
-    error messages, ``location`` where it is written.
+    error messages, ``location`` where it is written; a phase sets both for
+    the formulas it lowers with ``with lowerer.grounding(context, location):``.
+    The lowerer caches inlined intermediates and aggregates, so one serves
+    every phase of a compilation.
     """
 
     def __init__(self, universe: Universe):
@@ -309,6 +313,16 @@ class Lowerer:
         self._inlined: dict[tuple, Expr] = {}
         self._inlining: set[tuple] = set()
         self._aggregates: dict[tuple, tuple] = {}
+
+    @contextmanager
+    def grounding(self, context: str, location: Location | None):
+        """Lower, inside the block, what ``context`` names (written at ``location``), for error messages."""
+        saved = self.context, self.location
+        self.context, self.location = context, location
+        try:
+            yield self
+        finally:
+            self.context, self.location = saved
 
     def fail(self, message: str, token: str | None = None):
         """A GroundingError in the current cpf; at ``token``'s first use there, when given."""
@@ -663,17 +677,15 @@ class Lowerer:
             self.fail(f"{decl.name} has no cpf")
         if key in self._inlining:
             self.fail(f"{decl.name} depends on itself")
-        saved = self.context, self.location
-        self.context, self.location = f"the cpf of {describe_fluent(decl.name, args)}", cpf.location
-        self._inlining.add(key)
-        try:
-            if _has_random(cpf.expr):
-                self.fail(f"{decl.name} is a real-valued intermediate fluent with a random value: it cannot be"
-                          " grounded to a finite model")
-            e = self.lower(cpf.expr, dict(zip(cpf.params, args)))
-        finally:
-            self._inlining.discard(key)
-            self.context, self.location = saved
+        with self.grounding(f"the cpf of {describe_fluent(decl.name, args)}", cpf.location):
+            self._inlining.add(key)
+            try:
+                if _has_random(cpf.expr):
+                    self.fail(f"{decl.name} is a real-valued intermediate fluent with a random value: it cannot be"
+                              " grounded to a finite model")
+                e = self.lower(cpf.expr, dict(zip(cpf.params, args)))
+            finally:
+                self._inlining.discard(key)
         self._inlined[key] = e
         return e
 
