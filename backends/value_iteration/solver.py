@@ -8,8 +8,8 @@ Ties between actions go to the earlier action.
 One Bellman backup streams the stacked (A*n, n) transition matrix once: the
 states are cut into chunks that worker threads take in turn, each computing
 its chunk's Q for every action into a small cache-resident buffer (scipy's
-in-place CSR kernel releases the GIL) and reducing it to V and the greedy
-action there (see ``_Backup``).
+CSR product releases the GIL) and reducing it to V and the greedy action
+there (see ``_Backup``).
 """
 
 from __future__ import annotations
@@ -25,11 +25,6 @@ import scipy.sparse as sp
 
 from ...compiler.mdp.flatten import FlatModel
 from ...errors import SolverError
-
-try:  # the in-place kernel behind ``csr_matrix @ vector``; y += A @ x
-    from scipy.sparse._sparsetools import csr_matvec as _csr_matvec
-except ImportError:  # pragma: no cover - other scipy layouts
-    _csr_matvec = None
 
 TIE_TOLERANCE = 1e-9
 
@@ -101,6 +96,9 @@ class _Backup:
         self.pool = ThreadPoolExecutor(min(threads, len(self.tasks))) if parallel and len(self.tasks) > 1 else None
         self.local = threading.local()
         self.step = step
+        # one CSR block per (chunk, action): rows a*n+lo .. a*n+hi of the stacked matrix,
+        # sharing its data and column arrays (only the row pointers are new)
+        self.blocks = {(lo, a): self._rows(a * n + lo, a * n + hi) for lo, hi in chunks for a in range(A)}
 
     def _buffers(self) -> tuple[np.ndarray, _GreedyScratch]:
         """This thread's Q buffer and greedy scratch (allocated once per thread)."""
@@ -114,14 +112,9 @@ class _Backup:
         A, n, m = self.A, self.n, hi - lo
         buf, scratch = self._buffers()
         q = buf[:, :m]
-        np.copyto(q, self.r_masked[:, lo:hi])
+        x, blocks, r = self.x, self.blocks, self.r_masked
         for a in range(A):
-            row = a * n + lo
-            if _csr_matvec is not None:
-                # the row pointers of rows a*n+lo .. a*n+hi index the whole arrays: no copy
-                _csr_matvec(m, n, self.indptr[row : row + m + 1], self.indices, self.data, self.x, q[a])
-            else:  # pragma: no cover - other scipy layouts
-                q[a] += self._rows(row, row + m) @ self.x
+            np.add(r[a, lo:hi], blocks[lo, a] @ x, out=q[a])
         best = v_out[lo:hi]
         np.max(q, axis=0, out=best)
         if policy_out is not None:
@@ -130,7 +123,11 @@ class _Backup:
     def _rows(self, lo: int, hi: int) -> sp.csr_matrix:
         ip = self.indptr[lo : hi + 1]
         a, b = ip[0], ip[-1]
-        return sp.csr_matrix((self.data[a:b], self.indices[a:b], ip - a), shape=(hi - lo, self.n))
+        # set the public arrays rather than pass them to the constructor, which
+        # copies views of a larger array ("prune") and would double the memory
+        block = sp.csr_matrix((hi - lo, self.n), dtype=self.data.dtype)
+        block.data, block.indices, block.indptr = self.data[a:b], self.indices[a:b], ip - a
+        return block
 
     def apply(self, v: np.ndarray, gamma: float, out: np.ndarray, policy_out: np.ndarray | None = None) -> np.ndarray:
         """``out`` = the backup of next-step values ``v``; the greedy actions into ``policy_out``."""
