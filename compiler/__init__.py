@@ -18,10 +18,11 @@ from ..options import validate as validate_options
 from .ddc.options import DdcOptions
 from .frontends import Compiled, FrontEnd, detect, registry
 from .ir.validate import validate
+from .mdp.check import check_evaluable
 from .rddl.options import RddlOptions
 from .timers import phase
 
-__all__ = ["Compiled", "DdcOptions", "FrontEnd", "RddlOptions", "compile_file", "front_end_options"]
+__all__ = ["Compiled", "DdcOptions", "FrontEnd", "RddlOptions", "compile_file", "front_end_options", "validate_model"]
 
 
 def front_end_options(front_end: FrontEnd, given) -> object:
@@ -49,6 +50,11 @@ def front_end_options(front_end: FrontEnd, given) -> object:
                      f" (they are {front_end.options.__name__})")
 
 
+def validate_model(model):
+    """Every check of a model: its structure (:mod:`.ir.validate`), then what evaluation shows (:mod:`.mdp.check`)."""
+    return check_evaluable(validate(model))
+
+
 def compile_file(path: str, instance: str | None = None, options=None) -> Compiled:
     """Compile one model file (and an instance file, where the language has them) to a validated model."""
     front_end = detect(path)
@@ -57,5 +63,5 @@ def compile_file(path: str, instance: str | None = None, options=None) -> Compil
     compiled = front_end.compile(path, instance, front_end_options(front_end, options))
     timings = dict(compiled.timings)
     with phase(timings, "validate"):
-        validate(compiled.model)
+        validate_model(compiled.model)
     return dataclasses.replace(compiled, timings=timings)

@@ -165,7 +165,7 @@ MISSION_STATES = {
 
 def test_mission_validates_and_enumerates():
     from symbio.backends import Problem
-    from symbio.compiler.ir.validate import validate
+    from symbio.compiler import validate_model as validate
 
     m = mission_model()
     validate(m)

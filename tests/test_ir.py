@@ -10,7 +10,7 @@ from symbio.compiler.ir import json_form as ir_json
 from symbio.compiler.ir.expr import TRUE, Const, Layer, Ref, eq
 from symbio.compiler.ir.model import CPD, UNDEF, Categorical, Default, DefaultKind, InitialState, Outcome, Rule
 from symbio.compiler.ir.values import Compound, format_value, tuple_term
-from symbio.compiler.ir.validate import validate
+from symbio.compiler import validate_model as validate
 from symbio.errors import Location, ModelError
 from symbio.testing import random_model
 

@@ -51,7 +51,7 @@ class StateInfo:
         self.cache = None  # the estimator's per-state terms (see estimator._discounted)
 
 
-class _Uniforms:
+class Uniforms:
     """Uniform numbers drawn from a generator in blocks (same stream, fewer calls)."""
 
     def __init__(self, rng: np.random.Generator):
@@ -152,7 +152,7 @@ class FlatKernel:
 
     def sampler_for(self, rng: np.random.Generator):
         """A function (s, a) -> s' drawing from ``rng``."""
-        uni = _Uniforms(rng)
+        uni = Uniforms(rng)
         indptr, cols, cdf, n = self._indptr, self._cols, self._cdf, self.n_states
         rows = self._rows  # row -> (successors, cumulative probabilities) as Python lists
         nxt = uni.next

@@ -50,7 +50,7 @@ import numpy as np
 
 from ...errors import SolverError
 from .estimator import RootEstimate, estimate, q_values, root_estimate
-from .kernels import _Uniforms
+from .kernels import Uniforms
 from .params import HypeParams
 from .store import EpisodeStore
 
@@ -177,7 +177,7 @@ class HypePlanner:
         rng = np.random.default_rng(params.seed)
         sample_next, uni = kernel.sampler_for(rng)
         if uni is None:
-            uni = _Uniforms(rng)
+            uni = Uniforms(rng)
         draw = uni.next
         root_infos = [kernel.info(r) for r in roots]
         cum = np.cumsum(root_probs)

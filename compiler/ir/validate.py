@@ -2,7 +2,9 @@
 
 Checks that distributions sum to one (within 1e-9), that every referenced
 variable and value exists and is read in a layer where it is known, that the
-initial state is complete, and that some action is applicable initially.
+initial state is complete. What needs expressions evaluated (terms used as
+numbers, an applicable action in the initial state) is checked by
+:mod:`symbio.compiler.mdp.check`, which ``compile_file`` runs after this.
 Raises :class:`~symbio.errors.ModelError` at the offending entry's source.
 """
 
@@ -10,10 +12,7 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from ...errors import Location, ModelError
-from ..mdp.evaluate import Batch, Compiler, Tables, full
 from .expr import Cmp, Const, Defined, Expr, Layer, Ref, walk
 from .model import UNDEF, Categorical, DefaultKind, Model, RewardMode, Variable, VarType
 from .values import format_value, is_numeric
@@ -70,8 +69,6 @@ class _Validator:
                     self.fail(f"{ctx} has the non-numeric value {format_value(t.value.value)}", t.source)
         self.check_expr(m.terminal, {Layer.CUR}, "the terminal condition", None)
         self.check_initial()
-        self.check_types()
-        self.check_applicable()
 
     # --- pieces ------------------------------------------------------------
 
@@ -189,48 +186,3 @@ class _Validator:
                         self.fail(f"the initial state is incomplete: {var} has no value", var.source)
                 elif not self.value_in(var, v):
                     self.fail(f"the initial value {format_value(v)} of {var} is not in its domain", var.source)
-
-    def check_types(self):
-        """Compile every expression once: catches terms used as numbers."""
-        compiler = Compiler(Tables(self.m))
-        m = self.m
-        for a in m.actions:
-            self._compile(compiler.bool_fn, a.precondition, a.source)
-        for cpd in m.interm_cpds + m.next_cpds:
-            for r in cpd.rules:
-                self._compile(compiler.bool_fn, r.condition, r.source)
-                for o in r.dist.outcomes:
-                    self._compile(compiler.num_fn, o.prob, r.source)
-                    self._compile(compiler.compile, o.value, r.source)
-        for reward in (m.reward, m.terminal_reward):
-            for t in reward.terms:
-                self._compile(compiler.bool_fn, t.condition, t.source)
-                self._compile(compiler.num_fn, t.value, t.source)
-
-    def _compile(self, fn, e, source):
-        try:
-            fn(e)
-        except ModelError as exc:
-            raise ModelError(exc.message, exc.location or source) from None
-
-    def check_applicable(self):
-        m = self.m
-        tables = Tables(m)
-        compiler = Compiler(tables)
-        rows = np.array(
-            [[len(v.domain) if x is UNDEF else v.domain.index(x) for v, x in zip(m.state_vars, i.values)] for i in m.initial],
-            dtype=np.int64,
-        ).reshape(len(m.initial), len(m.state_vars))
-        batch = Batch(rows)
-        terminal = full(compiler.bool_fn(m.terminal)(batch), batch.n, bool)
-        any_app = np.zeros(batch.n, dtype=bool)
-        for a in m.actions:  # the action's own values, broadcast to every row
-            row = Batch(rows, np.array([a.assignment], dtype=np.int64).reshape(1, len(m.action_vars)))
-            any_app |= full(compiler.bool_fn(a.precondition)(row), batch.n, bool)
-            if any_app.all():
-                break
-        bad = np.flatnonzero(~terminal & ~any_app)
-        if bad.size:
-            from ..mdp.flatten import describe_values
-
-            self.fail(f"no action is applicable in the initial state {describe_values(m, rows[bad[0]])}")
