@@ -17,10 +17,11 @@ step t.
 
 from __future__ import annotations
 
+import os
+
 from ...errors import GroundingError
 from .prolog.engine import Engine, index_clauses
-from .frame import FrameDeclarations
-from .ground import PythonGrounder, ground
+from .ground import ground
 from .lower import lower, observation_hint
 from .program import (
     BuiltinDecl,
@@ -33,6 +34,7 @@ from .program import (
     Time,
     load_program,
 )
+from .options import DdcOptions
 from .rules import (
     ADM,
     MAXV,
@@ -43,13 +45,13 @@ from .rules import (
     STOP,
     ActionTest,
     BodyNormalizer,
+    NormalisedProgram,
     ObsTest,
     TimedRule,
     ValueTest,
     literals,
     shift_body,
 )
-from ..ir.model import RewardMode
 from .prolog.terms import Atom, Number, Struct, Term, Var, indicator, to_text
 from ..ir.values import Compound, format_value
 from ..timers import phase
@@ -60,7 +62,7 @@ DEFAULT_HORIZON = 10
 _RESERVED = {"adm/1", "stop/0", "reward/0", "maxV/2", "maxV/1"}
 
 
-def compile_ddc(path: str, options, timings: dict) -> tuple:
+def compile_ddc(path: str, options: DdcOptions, timings: dict) -> tuple:
     """Compile a DDC domain (with ``options.observations``) to a Model."""
     from .observations import read_observations
 
@@ -94,27 +96,8 @@ def compile_ddc(path: str, options, timings: dict) -> tuple:
             " (no observation, prior or reachable rule sets it); the rules reading it never apply"
             + observation_hint(spec.rules, var)
         )
-    reward_mode = RewardMode.ADDITIVE if options.reward_mode == "additive" else RewardMode.FIRST_MATCH
-    decl = FrameDeclarations(spec.defaults, spec.undefined, generate=options.frame_axioms)
-    settings = {
-        "discount": spec.discount,
-        "horizon": spec.horizon,
-        "shifted_heads": spec.shifted,
-        "static_max_value": spec.static_max_value,
-        "info": (
-            ("clauses", spec.n_timed),
-            ("frame_rules_written", spec.frame_rules),
-            ("ground_instances", sum(len(v) for v in grounding.instances.values())),
-        ),
-    }
-    import os
-
-    name = os.path.splitext(os.path.basename(path))[0]
     with phase(timings, "lower"):
-        model = lower(
-            spec.rules, grounding, PythonGrounder(spec.engine), spec.interm, observations, decl, reward_mode,
-            name, program.files or (path,), settings,
-        )
+        model = lower(spec, grounding, observations, options)
     warnings.extend(unknown_observed_values(program, observations))
     return model, notes, warnings
 
@@ -199,25 +182,9 @@ def _v(t: Term):
     return to_value(t)
 
 
-class Spec:
-    """The normalised program: rules, the static engine, declarations."""
-
-    def __init__(self):
-        self.rules: list[TimedRule] = []
-        self.engine: Engine | None = None
-        self.defaults = []
-        self.undefined = []
-        self.shifted: set[str] = set()
-        self.interm: set[str] = set()
-        self.discount = DEFAULT_DISCOUNT
-        self.horizon = DEFAULT_HORIZON
-        self.static_max_value = None
-        self.n_timed = 0
-        self.frame_rules = 0
-
-
-def normalise(program, notes: list[str]) -> Spec:
-    spec = Spec()
+def normalise(program, notes: list[str]) -> NormalisedProgram:
+    """The program's timed clauses as rules in normal form, with its static engine and settings."""
+    defaults, undefined = [], []
     static_pairs = []
     derived: dict[str, list] = {}
     timed: list[tuple[int, object]] = []
@@ -230,9 +197,9 @@ def normalise(program, notes: list[str]) -> Spec:
         elif isinstance(clause, BuiltinDecl):
             pass
         elif isinstance(clause, SymbioDefault):
-            spec.defaults.append((clause.pattern, clause.value, clause.loc))
+            defaults.append((clause.pattern, clause.value, clause.loc))
         elif isinstance(clause, SymbioUndefined):
-            spec.undefined.append((clause.pattern, clause.loc))
+            undefined.append((clause.pattern, clause.loc))
         elif isinstance(clause, DetClause):
             ind = indicator(clause.head) if clause.head is not None else None
             if clause.time is None:
@@ -252,8 +219,8 @@ def normalise(program, notes: list[str]) -> Spec:
                 )
         elif isinstance(clause, DistClause):
             timed.append((i, clause))
-    spec.engine = Engine(index_clauses(static_pairs), dynamic=set())
-    static_inds = set(spec.engine.clauses) | spec.engine.builtins
+    engine = Engine(index_clauses(static_pairs), dynamic=set())
+    static_inds = set(engine.clauses) | engine.builtins
     dynamic_inds = {k.split("@")[0] for k in derived}
 
     def is_static(goal: Term) -> bool:
@@ -265,8 +232,6 @@ def normalise(program, notes: list[str]) -> Spec:
         rule = _rule(i, clause, normalizer, notes)
         if rule is not None:
             raw.append(rule)
-    spec.n_timed = len(raw)
-    spec.frame_rules = sum(1 for r in raw if _is_frame_rule(r))
     # classify per-step variables: post-action if any rule reads the action (transitively)
     step_inds = {_head_ind(r) for r in raw if r.kind == STEP}
     post = set()
@@ -284,15 +249,29 @@ def normalise(program, notes: list[str]) -> Spec:
                     post.add(ind)
                     changed = True
                     break
-    spec.interm = post
-    spec.shifted = step_inds - post
+    shifted = step_inds - post
+    rules = []
     for r in raw:
-        if r.kind == STEP and _head_ind(r) in spec.shifted:
-            spec.rules.append(TimedRule(NEXT, r.head, r.dist, shift_body(r.body), r.clause, True, r.loc, r.text))
+        if r.kind == STEP and _head_ind(r) in shifted:
+            rules.append(TimedRule(NEXT, r.head, r.dist, shift_body(r.body), r.clause, True, r.loc, r.text))
         else:
-            spec.rules.append(r)
-    _hype_settings(program, spec, notes)
-    return spec
+            rules.append(r)
+    discount, horizon, static_max_value = _hype_settings(program, notes)
+    return NormalisedProgram(
+        rules=tuple(rules),
+        engine=engine,
+        defaults=tuple(defaults),
+        undefined=tuple(undefined),
+        shifted=frozenset(shifted),
+        interm=frozenset(post),
+        discount=discount,
+        horizon=horizon,
+        static_max_value=static_max_value,
+        n_timed=len(raw),
+        frame_rules=sum(1 for r in raw if _is_frame_rule(r)),
+        name=os.path.splitext(os.path.basename(program.path))[0],
+        sources=program.files or (program.path,),
+    )
 
 
 def _rule(i: int, clause, normalizer: BodyNormalizer, notes) -> TimedRule | None:
@@ -384,8 +363,9 @@ def _timed(t: Term) -> bool:
     return split_time(t) is not None
 
 
-def _hype_settings(program, spec: Spec, notes: list[str]) -> None:
-    """Discount and horizon from HYPE's own settings, when the domain has them."""
+def _hype_settings(program, notes: list[str]) -> tuple[float, int, float | None]:
+    """Discount, horizon and the static maxV from HYPE's own settings, when the domain has them."""
+    discount, horizon, static_max_value = DEFAULT_DISCOUNT, DEFAULT_HORIZON, None
     for clause in program.clauses:
         if not isinstance(clause, StaticClause):
             continue
@@ -396,14 +376,15 @@ def _hype_settings(program, spec: Spec, notes: list[str]) -> None:
                 if t.functor == "setparam" and len(t.args) == 19:
                     d = t.args[6]
                     if isinstance(d, Number) and 0 < d.value <= 1:
-                        spec.discount = float(d.value)
+                        discount = float(d.value)
                         notes.append(f"{clause.loc}: discount {d.value} from HYPE's setparam/19")
                 elif t.functor == "=" and len(t.args) == 2 and isinstance(t.args[0], Var) \
                         and t.args[0].name == "UsedD" and isinstance(t.args[1], Number):
-                    spec.horizon = int(t.args[1].value)
+                    horizon = int(t.args[1].value)
                     notes.append(f"{clause.loc}: horizon {t.args[1].value} from HYPE's par/4 (UsedD)")
                 stack.extend(t.args)
         if isinstance(clause.head, Struct) and clause.head.functor == "maxV" and clause.body == Atom("true"):
             v = clause.head.args[-1]
-            if isinstance(v, Number) and spec.static_max_value is None:
-                spec.static_max_value = float(v.value)
+            if isinstance(v, Number) and static_max_value is None:
+                static_max_value = float(v.value)
+    return discount, horizon, static_max_value

@@ -21,6 +21,7 @@ from .prolog.bridge import to_value
 from .prolog.engine import Env
 from .frame import FrameDeclarations, default_for
 from .ground import Grounding, Instance, PythonGrounder, head_value
+from .options import DdcOptions
 from .rules import (
     ADM,
     MAXV,
@@ -33,6 +34,7 @@ from .rules import (
     ActionTest,
     Negation,
     ObsTest,
+    NormalisedProgram,
     StaticGoal,
     TimedRule,
     ValueTest,
@@ -526,8 +528,20 @@ def _evaluation_order(variables, rules_by_var, root_rules_by_var, layer: Layer, 
     return order
 
 
-def lower(rules: list[TimedRule], grounding: Grounding, py: PythonGrounder, interm_heads: set, observations,
-          decl: FrameDeclarations, reward_mode: RewardMode, name: str, sources, settings) -> Model:
-    return _Lowering(rules, grounding, py, interm_heads, observations, decl, reward_mode, name, sources,
-                     settings).run()
-
+def lower(spec: NormalisedProgram, grounding: Grounding, observations, options: DdcOptions) -> Model:
+    """The IR model of a grounded DDC program, its root state from ``observations``."""
+    decl = FrameDeclarations(spec.defaults, spec.undefined, generate=options.frame_axioms)
+    reward_mode = RewardMode.ADDITIVE if options.reward_mode == "additive" else RewardMode.FIRST_MATCH
+    settings = {
+        "discount": spec.discount,
+        "horizon": spec.horizon,
+        "shifted_heads": spec.shifted,
+        "static_max_value": spec.static_max_value,
+        "info": (
+            ("clauses", spec.n_timed),
+            ("frame_rules_written", spec.frame_rules),
+            ("ground_instances", sum(len(v) for v in grounding.instances.values())),
+        ),
+    }
+    return _Lowering(spec.rules, grounding, PythonGrounder(spec.engine), spec.interm, observations, decl,
+                     reward_mode, spec.name, spec.sources, settings).run()

@@ -21,10 +21,14 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from ...errors import GroundingError, Location
 from .program import split_time as program_split_time
 from .prolog.terms import NOWHERE, Atom, Struct, Term, Var, location, to_text
+
+if TYPE_CHECKING:
+    from .prolog.engine import Engine
 
 T, T1, T0 = "t", "t+1", "0"
 
@@ -248,3 +252,34 @@ def term_variables(t: Term, out: dict | None = None) -> dict:
         elif isinstance(x, Struct):
             stack.extend(reversed(x.args))
     return out
+
+
+# --- the program in normal form ----------------------------------------------------
+
+
+@dataclass(frozen=True)
+class NormalisedProgram:
+    """What normalising a DDC program hands to grounding and lowering.
+
+    ``rules`` are the timed clauses in normal form (a rule's id is its index);
+    ``engine`` solves the static knowledge base. ``shifted`` and ``interm`` are
+    the indicators of the per-step variables that do not and that do read the
+    action (see :mod:`.frontend`). ``defaults`` and ``undefined`` are the frame
+    declarations (``symbio_default/2``, ``symbio_undefined/1``); ``discount``,
+    ``horizon`` and ``static_max_value`` come from HYPE's settings when the
+    domain has them. ``name`` and ``sources`` name the model and its files.
+    """
+
+    rules: tuple[TimedRule, ...]
+    engine: "Engine"
+    defaults: tuple[tuple[Term, Term, Location], ...]   # (pattern, value, loc)
+    undefined: tuple[tuple[Term, Location], ...]        # (pattern, loc)
+    shifted: frozenset[str]
+    interm: frozenset[str]
+    discount: float
+    horizon: int
+    static_max_value: float | None
+    n_timed: int              # timed clauses read as rules
+    frame_rules: int          # of them, hand-written frame axioms
+    name: str
+    sources: tuple[str, ...]
