@@ -391,9 +391,9 @@ def _print_axioms(console, axioms):
 
 
 def _backend_help() -> str:
-    from .backends import registry
+    from .backends import backend_names, registry
 
-    return "Solver backend: " + ", ".join(f"{n} ({b.description})" for n, b in registry().items()) + "."
+    return "Solver backend: " + ", ".join(f"{n} ({registry()[n].description})" for n in backend_names()) + "."
 
 
 def solve_options(fn):
@@ -422,7 +422,7 @@ def solve_cmd(model, instance, copts, declared, max_states, verbose, backend, ho
 
     `symbio solve --backend X --help` lists backend X's own options.
     """
-    from .backends import Problem, get_backend, settings_for
+    from .backends import Problem, get_backend, settings_for, solve
     from .compiler import compile_file
     from .compiler.mdp.flatten import DEFAULT_MAX_STATES
 
@@ -432,7 +432,7 @@ def solve_cmd(model, instance, copts, declared, max_states, verbose, backend, ho
     compiled = compile_file(model, instance, copts)
     _notes(compiled, verbose)
     problem = Problem(compiled.model, max_states or DEFAULT_MAX_STATES)
-    decision = chosen.solve(problem, settings)
+    decision = solve(chosen, problem, settings)
     if as_json:
         _emit_json(decision.to_json())
         return

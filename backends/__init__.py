@@ -118,6 +118,28 @@ class Backend(Protocol):
     def solve(self, problem: Problem, settings: SolveSettings) -> Decision: ...
 
 
+def solve(backend: Backend, problem: Problem, settings: SolveSettings) -> Decision:
+    """``backend.solve`` once the problem has what the backend declares it needs.
+
+    An unmet need is the user's error, said in the backend's terms (which
+    need, and what to change), rather than a failure deep inside it.
+    """
+    unknown = sorted(set(backend.needs) - set(NEEDS))
+    if unknown:
+        raise UsageError(f"--backend {backend.name} declares unknown needs {', '.join(unknown)}")
+    if "finite_horizon" in backend.needs:
+        horizon = settings.horizon if settings.horizon is not None else problem.model.horizon
+        if horizon is None:
+            raise UsageError(f"--backend {backend.name} needs {NEEDS['finite_horizon']}: give --horizon H")
+    if "enumerable" in backend.needs:
+        try:
+            problem.flat_model()
+        except LimitError as err:
+            raise LimitError(f"--backend {backend.name} needs {NEEDS['enumerable']}: {err.message}",
+                             err.location, err.notes) from None
+    return backend.solve(problem, settings)
+
+
 def settings_for(backend: Backend, *, horizon: int | None = None, discount: float | None = None,
                  seed: int | None = None, **values) -> SolveSettings:
     """SolveSettings with ``values`` checked against the backend's declared options.
