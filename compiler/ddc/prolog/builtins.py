@@ -13,7 +13,7 @@ import math
 
 from ....errors import GroundingError
 from .engine import Env, is_ground, order_key, unify
-from .terms import Atom, Number, Struct, Term, Var, list_items, location, make_list, proper_list
+from .terms import Atom, Number, String, Struct, Term, Var, list_items, location, make_list, proper_list
 
 TRUE_ATOM = Atom("true")
 
