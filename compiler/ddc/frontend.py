@@ -22,7 +22,7 @@ import os
 from ...errors import GroundingError
 from .prolog.engine import Engine, index_clauses
 from .ground import ground
-from .lower import lower, observation_hint
+from .lower import lower
 from .program import (
     BuiltinDecl,
     DetClause,
@@ -53,6 +53,7 @@ from .rules import (
     shift_body,
 )
 from .prolog.terms import Atom, Number, Struct, Term, Var, indicator, to_text
+from .root import observation_hint
 from ..ir.values import Compound, format_value
 from ..timers import phase
 
