@@ -57,11 +57,11 @@ _ARITH1 = {
     "acos": math.acos,
     "atan": math.atan,
     "float": float,
-    "integer": lambda a: int(round(a)),
+    "integer": lambda a: _round(a),
     "float_integer_part": lambda a: float(math.trunc(a)),
     "float_fractional_part": lambda a: a - math.trunc(a),
     "truncate": math.trunc,
-    "round": lambda a: int(math.floor(a + 0.5)) if a >= 0 else -int(math.floor(-a + 0.5)),
+    "round": lambda a: _round(a),
     "ceiling": math.ceil,
     "floor": math.floor,
     "\\": lambda a: ~a,
@@ -72,6 +72,20 @@ _ARITH0 = {"pi": math.pi, "e": math.e, "inf": math.inf, "nan": math.nan, "max_ta
 
 def _bad(op):
     raise TypeError(op)
+
+
+def _round(a):
+    """The nearest integer, halves away from zero (ISO round/1 and integer/1).
+
+    Python's round() takes halves to even, and adding 0.5 before flooring
+    loses the integer part of large numbers; this does neither.
+    """
+    if isinstance(a, int):
+        return a
+    whole = math.floor(abs(a))
+    if abs(a) - whole >= 0.5:   # exact: a float minus its floor
+        whole += 1
+    return whole if a >= 0 else -whole
 
 
 def evaluate(t: Term, env: Env):
