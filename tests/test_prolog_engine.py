@@ -26,3 +26,7 @@ def answers(goal: str, program: str = "") -> list[str]:
 ])
 def test_rounding_takes_halves_away_from_zero(expr, value):
     assert answers(f"X is {expr}") == [f"is({value},{expr})"]
+
+
+def test_list_to_set_keeps_first_occurrences_in_order():
+    assert answers("list_to_set([c, a, b, a, c, X, Y, X], L)") == ["list_to_set([c,a,b,a,c,X,Y,X],[c,a,b,X,Y])"]

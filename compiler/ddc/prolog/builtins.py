@@ -413,10 +413,23 @@ def _b_msort(eng, args, env, depth):
     yield from _unify_yield(args[1], make_list(sorted(items, key=lambda t: order_key(t, env))), env)
 
 
-@builtin("sort/2", "list_to_set/2")
+@builtin("sort/2")
 def _b_sort(eng, args, env, depth):
     items = proper_list(args[0], env.deref) or []
     yield from _unify_yield(args[1], make_list(_dedupe_sorted(items, env)), env)
+
+
+@builtin("list_to_set/2")
+def _b_list_to_set(eng, args, env, depth):
+    """The first occurrence of each element (by ==), in list order: no sorting."""
+    items = proper_list(args[0], env.deref) or []
+    seen, out = set(), []
+    for item in items:
+        key = order_key(item, env)
+        if key not in seen:
+            seen.add(key)
+            out.append(item)
+    yield from _unify_yield(args[1], make_list(out), env)
 
 
 @builtin("sum_list/2", "sumlist/2")
