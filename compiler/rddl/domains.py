@@ -12,17 +12,27 @@ growing past ``RddlOptions.max_int_values``, it is refused with a
 
 Integer action fluents take their range from bounds in the action
 preconditions (``a >= 0 ^ a <= 3``).
+
+The ``domains`` phase (:func:`find_domains`) gives every ground variable its
+values this way, booleans and objects by their type, and with them the
+initial state and the lowered preconditions (a :class:`Domains`).
 """
 
 from __future__ import annotations
 
 import itertools
 import math
+from dataclasses import dataclass
 
-from ...errors import GroundingError
+from ...errors import GroundingError, Location
+from . import ast as A
 from ..ir.expr import Cmp, Expr, Layer, Ref, refs
+from ..ir.values import Value
 from .bounds import bounds
+from .cpfs import Cpfs
 from .fold import as_const_number, conjuncts, evaluate
+from .ground import PRIMITIVE, GroundFluent, Universe
+from .grounded import Grounded
 
 _ENUMERATION_LIMIT = 20_000
 
@@ -172,3 +182,102 @@ def action_int_range(index: int, preconditions: list[Expr], name: str, location,
         raise GroundingError(f"the integer action fluent {name} has {hi - lo + 1} values, more than"
                              f" {max_values}", location)
     return tuple(range(int(lo), int(hi) + 1))
+
+
+# --- the domains phase ---------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class Domains:
+    """The values of every ground variable, in the universe's order, and what they were found from.
+
+    ``initial`` is the initial value of each state fluent; ``preconditions``
+    are the action preconditions and state-action constraints, lowered, with
+    where each is written.
+    """
+
+    initial: tuple[Value, ...]
+    state: tuple[tuple[Value, ...], ...]
+    interm: tuple[tuple[Value, ...], ...]
+    action: tuple[tuple[Value, ...], ...]
+    preconditions: tuple[tuple[Expr, Location | None], ...]
+
+
+def find_domains(program: A.RDDLProgram, grounded: Grounded, cpfs: Cpfs, max_int_values: int) -> Domains:
+    """The finite domains of ``program``'s ground variables (``max_int_values`` bounds an integer one)."""
+    u = grounded.universe
+    initial = initial_values(program.instance, u)
+    state = [_fixed_domain(u, g) for g in u.state]
+    interm = [_fixed_domain(u, g) for g in u.interm]
+    action = [_fixed_domain(u, g) for g in u.action]
+    preconditions = lower_preconditions(program.domain, grounded)
+    for i, g in enumerate(u.action):
+        if action[i] is None:
+            action[i] = action_int_range(i, [e for e, _ in preconditions], str(g), g.decl.location, max_int_values)
+    rules, persist, initial_of, names = {}, {}, {}, {}
+    for layer, grounds, domains, table in (
+        (Layer.INTERM, u.interm, interm, cpfs.interm_rules),
+        (Layer.CUR, u.state, state, cpfs.state_rules),
+    ):
+        for i, g in enumerate(grounds):
+            if domains[i] is not None:
+                continue
+            key = (layer, i)
+            got = table[i]
+            rules[key] = got.rules if got else ()
+            persist[key] = got is None
+            names[key] = (str(g), g.decl.location)
+            if layer is Layer.CUR:
+                initial_of[key] = initial[i]
+    if rules:
+        def fixed(key):
+            layer, i = key
+            if layer is Layer.ACTION:
+                return action[i]
+            return (interm if layer is Layer.INTERM else state)[i]
+
+        solved = IntDomains(rules, persist, initial_of, fixed, names, max_int_values).solve()
+        for (layer, i), dom in solved.items():
+            (interm if layer is Layer.INTERM else state)[i] = dom
+    return Domains(tuple(initial), tuple(state), tuple(interm), tuple(action), tuple(preconditions))
+
+
+def _fixed_domain(u: Universe, g: GroundFluent) -> tuple[Value, ...] | None:
+    """The values of a boolean or object fluent; ``None`` for a number."""
+    r = g.decl.range
+    if r == "bool":
+        return (False, True)
+    if r in PRIMITIVE:
+        return None
+    values = u.types[r]
+    if not values:
+        raise GroundingError(f"{g.name} has values of the empty type {r}", g.decl.location)
+    return values
+
+
+def initial_values(instance: A.InstanceAST, u: Universe) -> list[Value]:
+    """The initial value of every ground state fluent: its default unless ``init-state`` gives one."""
+    values = {(g.name, g.args): u.default_value(g.decl) for g in u.state}
+    for init in instance.init_state:
+        decl = u.decls.get(init.fluent)
+        if decl is None or decl.kind != "state-fluent":
+            what = "undeclared" if decl is None else f"a {decl.kind}"
+            raise GroundingError(f"init-state gives a value to {init.fluent}, which is {what}", init.location)
+        args = u.check_args(decl, init.args, init.location)
+        values[(decl.name, args)] = u.coerce(init.value, decl, init.location)
+    return [values[(g.name, g.args)] for g in u.state]
+
+
+def lower_preconditions(domain: A.DomainAST, grounded: Grounded) -> list[tuple[Expr, Location | None]]:
+    """The action preconditions and state-action constraints as expressions, with their locations."""
+    low = grounded.lowerer
+    out = []
+    for kind, formulas in (("action precondition", domain.preconditions),
+                           ("state-action constraint", domain.constraints)):
+        for f in formulas:
+            with low.grounding(f"an {kind}" if kind[0] == "a" else f"a {kind}", f.location):
+                e = low.lower(f.expr, {})
+                if any(r.layer in (Layer.NEXT, Layer.INTERM) for r in refs(e)):
+                    low.fail("preconditions read the current state and the action only")
+            out.append((e, f.location))
+    return out
