@@ -30,3 +30,12 @@ def test_rounding_takes_halves_away_from_zero(expr, value):
 
 def test_list_to_set_keeps_first_occurrences_in_order():
     assert answers("list_to_set([c, a, b, a, c, X, Y, X], L)") == ["list_to_set([c,a,b,a,c,X,Y,X],[c,a,b,X,Y])"]
+
+
+def test_findall_copies_the_template_with_fresh_variables():
+    [text] = answers("findall(f(X, Y), member(X, [1, 2]), L), L = [f(_, A), f(_, B)], A \\== B")
+    assert text.startswith("(findall(f(X,Y),member(X,[1,2]),[f(1,")
+
+
+def test_bagof_style_aggregates_copy_too():
+    assert len(answers("aggregate_all(bag(Y-X), member(X, [1, 2]), [A-_, B-_]), A \\== B")) == 1

@@ -333,11 +333,18 @@ class Engine:
             yield from self._solve(other, env, depth + 1, cut_token)
 
     def collect(self, template, goal, env, depth) -> list[Term]:
-        """The resolved ``template`` of every solution of ``goal``, in order (findall/3)."""
+        """The resolved ``template`` of every solution of ``goal``, in order (findall/3).
+
+        Each copy gets its own variables, as findall/3 copies the template:
+        ``findall(f(X, Y), member(X, [1, 2]), L)`` has two different ``Y``.
+        """
         out = []
         mark = env.mark()
         for _ in self._opaque(goal, env, depth):
-            out.append(env.resolve(template))
+            item = env.resolve(template)
+            if not is_ground(item, env):
+                item = rename_apart((item,), f"#{self.fresh_id()}")[0]
+            out.append(item)
             if len(out) > MAX_SOLUTIONS:
                 raise GroundingError(f"findall over more than {MAX_SOLUTIONS} solutions", location(goal))
         env.undo(mark)
