@@ -562,6 +562,74 @@ def simulate_cmd(model, instance, copts, declared, max_states, verbose, policy, 
     click.echo(f"{result.steps} steps in {result.time_s:.3f} s ({result.steps_per_second:,.0f} steps/s)")
 
 
+@cli.command("run")
+@click.argument("robot", type=click.Path(exists=True, dir_okay=False))
+@click.option("--days", type=click.IntRange(min=1), default=1, show_default=True, help="Simulated days.")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
+              help="Random seed: the same seed gives the same log, byte for byte.")
+@click.option("--world", type=click.Path(exists=True, dir_okay=False),
+              help="A robot file whose domains are the world's models (default: the planner's own).")
+@click.option("--log", "log_path", type=click.Path(dir_okay=False), help="Write one JSON line per step here.")
+@click.option("--log-times", is_flag=True, help="Add each decision's wall-clock time to the log (not reproducible).")
+@click.option("--steps-per-day", type=click.IntRange(min=1), default=100, show_default=True)
+@click.option("--max-mission-steps", type=click.IntRange(min=1), default=40, show_default=True,
+              help="A mission still running after this many steps fails.")
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as one JSON object.")
+@handles_errors
+def run_cmd(robot, days, seed, world, log_path, log_times, steps_per_day, max_mission_steps, as_json):
+    """Simulate ROBOT (a robot file) for N days in closed loop; summarise missions, help requests, latency."""
+    from .runtime.robot import read_robot
+    from .runtime.run import run_days
+
+    spec = read_robot(robot)
+    world_spec = read_robot(world) if world else None
+    log = None
+    try:
+        if log_path:
+            try:
+                log = open(log_path, "w", encoding="utf-8")
+            except OSError as exc:
+                raise UsageError(f"cannot write {log_path}: {exc.strerror}") from None
+        if as_json:
+            summary = run_days(spec, days, seed, steps_per_day, max_mission_steps, log, world_spec, log_times)
+        else:
+            from rich.progress import Progress
+
+            with Progress(console=_console(), transient=False) as bar:
+                task = bar.add_task("days", total=days)
+                summary = run_days(spec, days, seed, steps_per_day, max_mission_steps, log, world_spec, log_times,
+                                   progress=lambda day: bar.advance(task))
+    finally:
+        if log is not None:
+            log.close()
+    data = summary.to_json()
+    if as_json:
+        _emit_json(data)
+        return
+    _print_run_summary(data)
+
+
+def _print_run_summary(data: dict) -> None:
+    from rich.table import Table
+
+    table = Table(title=f"{data['days']} simulated day(s)", show_header=False)
+    spm = data["steps_per_mission"]
+    rows = [
+        ("missions completed", str(data["missions_completed"])),
+        ("missions failed", str(data["missions_failed"])),
+        ("steps", str(data["steps"])),
+        ("steps per mission", "-" if spm["mean"] is None else f"{spm['mean']:.1f} (max {spm['max']})"),
+        ("reward", f"{data['reward']:.1f}"),
+        ("help requests", ", ".join(f"{p} {n}" for p, n in data["help_requests"].items()) or "none"),
+        ("help types", ", ".join(f"{t} {n}" for t, n in data["help_types"].items()) or "none"),
+        ("decision latency", "p50 {p50:.4f} s, p95 {p95:.4f} s, max {max:.4f} s".format(**data["latency_s"])),
+        ("hand-overs / compilations", f"{data['handovers']} / {data['compilations']}"),
+    ]
+    for k, v in rows:
+        table.add_row(k, v)
+    _console().print(table, highlight=False)
+
+
 def main(argv=None):
     """Console-script entry point."""
     cli.main(args=argv, prog_name="symbio")

@@ -122,7 +122,9 @@ def solve(backend: Backend, problem: Problem, settings: SolveSettings) -> Decisi
     """``backend.solve`` once the problem has what the backend declares it needs.
 
     An unmet need is the user's error, said in the backend's terms (which
-    need, and what to change), rather than a failure deep inside it.
+    need, and what to change), rather than a failure deep inside it. The
+    flat model is left for the backend to ask for: a backend that keeps a
+    session (VI's stored values, HYPE's episodes) may not need it again.
     """
     unknown = sorted(set(backend.needs) - set(NEEDS))
     if unknown:
@@ -131,13 +133,13 @@ def solve(backend: Backend, problem: Problem, settings: SolveSettings) -> Decisi
         horizon = settings.horizon if settings.horizon is not None else problem.model.horizon
         if horizon is None:
             raise UsageError(f"--backend {backend.name} needs {NEEDS['finite_horizon']}: give --horizon H")
-    if "enumerable" in backend.needs:
-        try:
-            problem.flat_model()
-        except LimitError as err:
+    try:
+        return backend.solve(problem, settings)
+    except LimitError as err:
+        if "enumerable" in backend.needs and not problem.has_flat():  # the enumeration stopped
             raise LimitError(f"--backend {backend.name} needs {NEEDS['enumerable']}: {err.message}",
                              err.location, err.notes) from None
-    return backend.solve(problem, settings)
+        raise
 
 
 def settings_for(backend: Backend, *, horizon: int | None = None, discount: float | None = None,

@@ -176,4 +176,3 @@ def test_a_backend_gets_what_it_declares_it_needs_or_a_usage_error(runner, toy, 
     assert runner.invoke(cli, ["solve", str(path), "--backend", "toy", "--horizon", "2"]).exit_code == 0
     res = runner.invoke(cli, ["solve", str(path), "--backend", "toy", "--horizon", "2", "--max-states", "1"])
     assert res.exit_code == 7 and "--backend toy needs an enumerable state space" in res.stderr
-    assert toy[1].seen[-1].horizon == 2  # the limited run never reached the backend

@@ -6,10 +6,13 @@ import math
 import time
 from dataclasses import dataclass
 
-from .. import Decision, Problem, SolveSettings, resolve_horizon_discount
-from .solver import VIResult, discounted, finite_horizon
+import numpy as np
 
-__all__ = ["ValueIterationBackend", "VIResult", "discounted", "finite_horizon", "solve_flat", "vi_policy"]
+from .. import Decision, Problem, SolveSettings, resolve_horizon_discount
+from .solver import VIResult, discounted, finite_horizon, root_q
+
+__all__ = ["ValueIterationBackend", "VIResult", "discounted", "finite_horizon", "initial_rows", "model_structure",
+           "solve_flat", "vi_policy"]
 
 
 def solve_flat(flat, horizon: int | None, discount: float, keep_policy: bool = True) -> VIResult:
@@ -19,7 +22,14 @@ def solve_flat(flat, horizon: int | None, discount: float, keep_policy: bool = T
 
 
 class ValueIterationBackend:
-    """Needs the enumerable flat model; exact up to floating point."""
+    """Needs the enumerable flat model; exact up to floating point.
+
+    The backend object keeps what it solved: a later decision on a model
+    that differs only in its initial state (a session's next root), at the
+    same horizon and discount, is answered from the stored values by one
+    backup at the new root when the root is among the enumerated states, as
+    solving afresh would (the values of the states it reaches are the same).
+    """
 
     name = "vi"
     needs = frozenset({"enumerable"})
@@ -29,29 +39,69 @@ class ValueIterationBackend:
     class options:  # noqa: N801 - the protocol's attribute name
         """Value iteration has no options of its own (--horizon, --discount, --max-states are common)."""
 
+    def __init__(self):
+        self._solved = None  # (structure, horizon, discount, flat, result)
+
+    def reset(self) -> None:
+        self._solved = None
+
     def solve(self, problem: Problem, settings: SolveSettings) -> Decision:
         horizon, discount = resolve_horizon_discount(problem.model, settings)
         t0 = time.perf_counter()
-        flat = problem.flat
-        result = solve_flat(flat, horizon, discount)
         model = problem.model
-        q = {
-            model.action_label(a): float(result.q_root[a])
-            for a in range(flat.n_actions)
-            if math.isfinite(result.q_root[a])
-        }
-        action = None if result.action is None else model.action_label(result.action)
+        structure = model_structure(model)
+        reused = self._reuse(problem, structure, horizon, discount)
+        if reused is not None:
+            flat, result, q_root, action, value = reused
+        else:
+            flat = problem.flat
+            result = solve_flat(flat, horizon, discount)
+            q_root, action, value = result.q_root, result.action, result.root_value
+            self._solved = (structure, horizon, discount, flat, result)
+        q = {model.action_label(a): float(q_root[a]) for a in range(flat.n_actions) if math.isfinite(q_root[a])}
         return Decision(
-            action=action,
+            action=None if action is None else model.action_label(action),
             q=q,
-            value=float(result.root_value),
+            value=float(value),
             backend=self.name,
             horizon=horizon,
             discount=discount,
             time_s=time.perf_counter() - t0,
             states=flat.n_states,
-            extra={"iterations": result.iterations, "solve_time_s": result.time_s},
+            extra={"iterations": result.iterations, "solve_time_s": result.time_s, "reused": reused is not None},
         )
+
+    def _reuse(self, problem: Problem, structure, horizon, discount):
+        if self._solved is None or problem.has_flat():
+            return None
+        old, h, d, flat, result = self._solved
+        if (h, d) != (horizon, discount) or flat.n_states > problem.max_states:
+            return None
+        if not (old is structure or old == structure):
+            return None
+        ids = flat.lookup(initial_rows(problem.model))
+        if (ids < 0).any():
+            return None
+        probs = np.array([i.prob for i in problem.model.initial])
+        q_root, action, value = root_q(flat, ids, probs, result.next_values, discount, result.values)
+        return flat, result, q_root, action, value
+
+
+def model_structure(model) -> tuple:
+    """Everything of a model but its initial state: what a session's new root leaves unchanged."""
+    return (model.state_vars, model.action_vars, model.actions, model.next_cpds, model.interm_vars,
+            model.interm_cpds, model.reward, model.terminal, model.terminal_reward, model.horizon, model.discount)
+
+
+def initial_rows(model) -> np.ndarray:
+    """The initial states as rows of value indices (the flat model's encoding)."""
+    from ...compiler.ir.model import UNDEF
+
+    return np.array(
+        [[len(v.domain) if x is UNDEF else v.domain.index(x) for v, x in zip(model.state_vars, init.values)]
+         for init in model.initial],
+        dtype=np.int64,
+    ).reshape(len(model.initial), len(model.state_vars))
 
 
 def vi_policy(problem: Problem, horizon: int, discount: float):

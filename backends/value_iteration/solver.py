@@ -48,6 +48,7 @@ class VIResult:
         return float(self.root_value)
 
     root_value: float = 0.0
+    next_values: np.ndarray | None = None  # V_{H-1} (finite horizon) or V* (discounted): Q at any state
 
 
 class _Backup:
@@ -199,8 +200,18 @@ def greedy(q: np.ndarray) -> np.ndarray:
 
 def _root(flat: FlatModel, backup: _Backup, v_next: np.ndarray, gamma: float, v_full: np.ndarray):
     """Q at the initial distribution, with actions applicable in every initial state."""
+    return root_q(flat, flat.init_ids, flat.init_probs, v_next, gamma, v_full)
+
+
+def root_q(flat: FlatModel, ids: np.ndarray, probs: np.ndarray, v_next: np.ndarray, gamma: float,
+           v_full: np.ndarray) -> tuple[np.ndarray, int | None, float]:
+    """Q, the greedy action and the value at a distribution over states ``ids`` of ``flat``.
+
+    ``v_next`` are the values one step less to go (V_{H-1}, or V* when
+    discounted), ``v_full`` the values at the full horizon; a session asks
+    this for each new root of a model it has solved once.
+    """
     A, n = flat.n_actions, flat.n_states
-    ids, probs = flat.init_ids, flat.init_probs
     root_value = float(np.dot(probs, v_full[ids]))
     if A == 0 or flat.terminal[ids].all():
         return np.full(A, -np.inf), None, root_value
@@ -234,7 +245,8 @@ def finite_horizon(flat: FlatModel, horizon: int, discount: float = 1.0, keep_po
         q_root, action, root_value = _root(flat, backup, v_prev, discount, v)
     finally:
         backup.close()
-    return VIResult(v, q_root, action, policy, horizon, discount, horizon, 0.0, time.perf_counter() - t0, root_value)
+    return VIResult(v, q_root, action, policy, horizon, discount, horizon, 0.0, time.perf_counter() - t0, root_value,
+                    v_prev)
 
 
 def discounted(flat: FlatModel, discount: float, eps: float = 1e-10, max_iterations: int = 1_000_000,
@@ -267,4 +279,4 @@ def discounted(flat: FlatModel, discount: float, eps: float = 1e-10, max_iterati
         q_root, action, root_value = _root(flat, backup, v, discount, v)
     finally:
         backup.close()
-    return VIResult(v, q_root, action, policy, None, discount, k, residual, time.perf_counter() - t0, root_value)
+    return VIResult(v, q_root, action, policy, None, discount, k, residual, time.perf_counter() - t0, root_value, v)

@@ -65,13 +65,18 @@ _RESERVED = {"adm/1", "stop/0", "reward/0", "maxV/2", "maxV/1"}
 
 def compile_ddc(path: str, options: DdcOptions, timings: dict) -> tuple:
     """Compile a DDC domain (with ``options.observations``) to a Model."""
-    from .observations import read_observations
+    from .observations import parse_observations, read_observations
 
     notes: list[str] = []
     warnings: list[str] = []
     with phase(timings, "read"):
         program = load_program(path)
-        observations = read_observations(options.observations) if options.observations else ()
+        if options.observations:
+            observations = read_observations(options.observations)
+        elif options.observation_text:
+            observations = parse_observations(options.observation_text, "<observations>")
+        else:
+            observations = ()
     notes.extend(program.notes)
     with phase(timings, "normalise"):
         spec = normalise(program, notes)

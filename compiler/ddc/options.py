@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from ...options import option
 
@@ -21,3 +21,6 @@ class DdcOptions:
         negative="--no-frame-axioms")
     grounder: str = option(
         "asp", "ground with clingo (Python where ASP cannot), or in Python only", choices=("asp", "python"))
+    # not a flag: observations as text in any of the three formats (a session's
+    # observations, which have no file); a file in ``observations`` wins
+    observation_text: str | None = field(default=None, compare=True)

@@ -1,0 +1,273 @@
+"""Planning sessions: one domain decision after decision, and a robot's hierarchy of domains.
+
+A :class:`DomainSession` compiles its domain once and then takes new roots:
+a state (the values of the domain's state variables, from a simulated world
+or a robot that reports its state) changes only the model's initial state,
+so nothing is recompiled or re-grounded; the backend object is the
+session's own, so HYPE keeps its episodes and VI its values between steps,
+and the flat model is enumerated once and reused while the roots stay in it.
+Only a DDC state with a value its compiled domains never reach (DDC grounds
+from the observed start) is compiled again, from the observations that give
+that state (:mod:`symbio.compiler.ddc.sensors`); those compilations are
+cached and counted.
+
+A :class:`RobotSession` holds the domains of a robot file and passes control
+between them at its hand-overs (:mod:`.robot`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+
+from ..backends import Decision, Problem, get_backend, settings_for, solve
+from ..compiler import DdcOptions, compile_file
+from ..compiler.ir.model import UNDEF, InitialState, Model
+from ..compiler.ir.values import Value, format_value
+from ..compiler.mdp.flatten import DEFAULT_MAX_STATES
+from ..compiler.mdp.sampler import FactoredSampler
+from ..errors import UsageError
+from .patterns import bind, matches, parse_pattern
+from .robot import DomainSpec, RobotSpec
+
+
+def _style(model: Model) -> str:
+    return "rddl" if model.language == "rddl" else "prolog"
+
+
+def state_text(model: Model, values) -> dict[str, str]:
+    """A state as variable name -> value text, in the model's own syntax."""
+    style = _style(model)
+    return {format_value(v.name, style): ("undefined" if x is UNDEF else format_value(x, style))
+            for v, x in zip(model.state_vars, values)}
+
+
+class DomainSession:
+    """One domain of a robot, compiled once, planning from root after root."""
+
+    def __init__(self, spec: DomainSpec, max_states: int = DEFAULT_MAX_STATES):
+        self.spec = spec
+        self.max_states = max_states
+        self.backend = type(get_backend(spec.backend))()  # this session's own planner state
+        settings = dict(spec.settings)
+        common = {k: settings.pop(k, None) for k in ("horizon", "discount", "seed")}
+        common["horizon"] = common["horizon"] if common["horizon"] is not None else settings.pop("depth", None)
+        self.settings = settings_for(self.backend, **common, **settings)
+        self.compilations = 0
+        self._cache: dict[str, Model] = {}
+        self.language = None
+        self.model = self._compile(None)
+        self.start = dict(zip([v.name for v in self.model.state_vars], self.model.initial[0].values))
+        self._sensor_rules = None
+        self._start_observations: dict[str, str] = {}
+        if self.language == "ddc":
+            from ..compiler.ddc.observations import read_observations
+            from ..compiler.ddc.prolog.terms import to_text
+            from ..compiler.ddc.sensors import observation_rules
+
+            self._sensor_rules = observation_rules(spec.model)
+            if spec.start:
+                self._start_observations = {to_text(o.key): to_text(o.value) for o in read_observations(spec.start)}
+        self.state = self.model.initial[0].values
+        self.step = 0
+        self._samplers: dict[int, FactoredSampler] = {}
+
+    # --- compiling ------------------------------------------------------------------
+
+    def _compile(self, observation_text: str | None) -> Model:
+        key = observation_text or ""
+        if key in self._cache:
+            return self._cache[key]
+        spec = self.spec
+        if spec.model.endswith((".rddl",)):
+            compiled = compile_file(spec.model, spec.start)
+        elif observation_text is not None:
+            compiled = compile_file(spec.model, None, DdcOptions(observation_text=observation_text))
+        else:
+            compiled = compile_file(spec.model, None, DdcOptions(observations=spec.start) if spec.start else None)
+        self.language = compiled.language
+        self.compilations += 1
+        self._cache[key] = compiled.model
+        return compiled.model
+
+    @property
+    def names(self) -> dict[Value, int]:
+        return {v.name: i for i, v in enumerate(self.model.state_vars)}
+
+    def named(self, values=None) -> dict[Value, Value]:
+        """The current (or given) state as variable name -> value."""
+        values = self.state if values is None else values
+        return {v.name: x for v, x in zip(self.model.state_vars, values)}
+
+    def text(self, values=None) -> dict[str, str]:
+        return state_text(self.model, self.state if values is None else values)
+
+    def find(self, name_text: str) -> Value | None:
+        """The state variable written ``name_text`` in the model's syntax, or None."""
+        wanted = name_text.replace(" ", "")
+        style = _style(self.model)
+        for v in self.model.state_vars:
+            if format_value(v.name, style).replace(" ", "") == wanted:
+                return v.name
+        return None
+
+    # --- roots ----------------------------------------------------------------------
+
+    def begin(self, values: Mapping[Value, Value] | None = None) -> None:
+        """Start (again) from the domain's start, overridden by ``values`` for the variables it has."""
+        merged = dict(self.start)
+        merged.update({k: v for k, v in (values or {}).items() if k in merged})
+        self.set_state(merged)
+        self.step = 0
+
+    def set_state(self, values: Mapping[Value, Value]) -> None:
+        """Make ``values`` (every state variable's) the root of the next decision."""
+        model = self.model
+        if all(values.get(v.name, UNDEF) is UNDEF or values[v.name] in v.domain for v in model.state_vars):
+            self.state = tuple(values.get(v.name, UNDEF) for v in model.state_vars)
+            return
+        if self._sensor_rules is None:
+            bad = next(v for v in model.state_vars if values.get(v.name, UNDEF) not in (*v.domain, UNDEF))
+            raise UsageError(f"{self.spec.name}: {format_value(values[bad.name], _style(model))} is not a value"
+                             f" of {format_value(bad.name, _style(model))}")
+        from ..compiler.ddc.sensors import observations_for
+
+        observed = dict(self._start_observations)
+        observed.update(observations_for(self._sensor_rules, values))
+        text = "\n".join(f"{k}: {v}" for k, v in sorted(observed.items()))
+        self.model = self._compile(text)
+        start = self.model.initial[0].values
+        by_name = dict(zip([v.name for v in self.model.state_vars], start))
+        by_name.update({k: v for k, v in values.items() if k in by_name})
+        self.state = tuple(by_name[v.name] for v in self.model.state_vars)
+
+    def observe(self, observation_text: str) -> None:
+        """A real robot's observations (DDC: any observation format) as the next root."""
+        if self.language != "ddc":
+            raise UsageError(f"{self.spec.name} is an {self.language} domain: send its state as"
+                             " {\"state\": {fluent: value}} instead of observations")
+        self.model = self._compile(observation_text)
+        self.state = self.model.initial[0].values
+
+    # --- deciding and stepping ---------------------------------------------------------
+
+    def decide(self, seed: int | None = None) -> Decision:
+        """The backend's decision at the current root."""
+        model = dataclasses.replace(self.model, initial=(InitialState(1.0, self.state),))
+        settings = self.settings if seed is None else dataclasses.replace(self.settings, seed=seed)
+        return solve(self.backend, Problem(model, self.max_states), settings)
+
+    def sampler(self) -> FactoredSampler:
+        s = self._samplers.get(id(self.model))
+        if s is None or s.model is not self.model:
+            s = self._samplers[id(self.model)] = FactoredSampler(self.model)
+        return s
+
+    def rows(self, values=None) -> np.ndarray:
+        values = self.state if values is None else values
+        return np.array([[len(v.domain) if x is UNDEF else v.domain.index(x)
+                          for v, x in zip(self.model.state_vars, values)]], dtype=np.int64)
+
+    def values_of(self, row) -> tuple:
+        return tuple(UNDEF if k == len(v.domain) else v.domain[k] for v, k in zip(self.model.state_vars, row))
+
+    def is_terminal(self) -> bool:
+        return bool(self.sampler().terminal(self.rows())[0])
+
+    def action_index(self, label: str) -> int:
+        for a in range(len(self.model.actions)):
+            if self.model.action_label(a) == label:
+                return a
+        raise UsageError(f"{self.spec.name} has no action {label}")
+
+
+@dataclass(frozen=True)
+class Step:
+    """One decision of a robot session (a line of ``symbio run``'s log)."""
+
+    domain: str
+    step: int
+    state: dict
+    action: str | None
+    q: dict
+    backend: str
+    time_s: float
+    decision: Decision
+
+
+class RobotSession:
+    """The domains of a robot file, planning in one at a time and handing over between them."""
+
+    def __init__(self, robot: RobotSpec, max_states: int = DEFAULT_MAX_STATES):
+        self.robot = robot
+        t0 = time.perf_counter()
+        self.domains = {d.name: DomainSession(d, max_states) for d in robot.domains}
+        self.compile_time_s = time.perf_counter() - t0
+        self.current = robot.start
+        self._check_handovers()
+
+    def _check_handovers(self) -> None:
+        for h in self.robot.handovers:
+            for table, dom in ((h.when, h.source), (h.set, h.target)):
+                session = self.domains[dom]
+                for name, pattern in table:
+                    if session.find(name) is None:
+                        raise UsageError(f"the handover {h.source} -> {h.target}: {dom} has no state variable"
+                                         f" {name}", h.location)
+                    parse_pattern(pattern, h.location)
+
+    @property
+    def session(self) -> DomainSession:
+        return self.domains[self.current]
+
+    def reset(self) -> None:
+        for d in self.domains.values():
+            d.begin()
+        self.current = self.robot.start
+
+    def decide(self, seed: int | None = None) -> Step:
+        s = self.session
+        t0 = time.perf_counter()
+        d = s.decide(seed)
+        elapsed = time.perf_counter() - t0
+        return Step(self.current, s.step, s.text(), d.action, d.q, d.backend, elapsed, d)
+
+    def handover(self) -> tuple[str, str] | None:
+        """Pass control on if a hand-over of the current domain holds; (from, to) or None."""
+        s = self.session
+        for h in self.robot.handovers:
+            if h.source != self.current:
+                continue
+            if h.when:
+                bindings: dict = {}
+                ok = True
+                for name, pattern in h.when:
+                    var = s.find(name)
+                    value = s.named()[var]
+                    if not matches(parse_pattern(pattern, h.location), value, bindings):
+                        ok = False
+                        break
+                if not ok:
+                    continue
+            elif not s.is_terminal():
+                continue
+            else:
+                bindings = {}
+            self.switch(h.target, bindings, h.set)
+            return h.source, h.target
+        return None
+
+    def switch(self, target: str, bindings: Mapping | None = None, assignments=()) -> None:
+        """Start ``target`` from its start, carrying every variable it shares with the current domain."""
+        if target not in self.domains:
+            raise UsageError(f"no domain {target!r} (domains: {', '.join(self.domains)})")
+        carried = dict(self.session.named())
+        new = self.domains[target]
+        for name, pattern in assignments:
+            carried[new.find(name)] = bind(parse_pattern(pattern), bindings or {}, new.model.language)
+        new.begin(carried)
+        self.current = target
