@@ -408,7 +408,7 @@ class FactoredKernel:
         """E[reward | s, a] per row, enumerating the variables the reward reads."""
         sm = self.sampler
         n = rows.shape[0]
-        batch = sm._batch(rows, actions)
+        batch = sm.batch(rows, actions)
         interm_needed, next_needed = self._needed
         if not interm_needed and not next_needed:
             return full(sm.reward_fn(batch), n, float)

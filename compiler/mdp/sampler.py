@@ -95,7 +95,8 @@ class FactoredSampler:
 
     # --- one step -------------------------------------------------------------------
 
-    def _batch(self, states: np.ndarray, actions) -> Batch:
+    def batch(self, states: np.ndarray, actions) -> Batch:
+        """The evaluation batch of state rows with their actions (indices into ``model.actions``)."""
         n = states.shape[0]
         action = self.assignments[np.asarray(actions, dtype=np.int64)]
         return Batch(
@@ -132,7 +133,7 @@ class FactoredSampler:
         table is keyed by its parents, the action among them, so rows with
         different actions share it.
         """
-        return self._step(states, self._batch(states, actions), self.interm, self.next, self.reward_fn, rng)
+        return self._step(states, self.batch(states, actions), self.interm, self.next, self.reward_fn, rng)
 
     def _step(self, states, batch, interm, nxt_evs, reward_fn, rng):
         n = states.shape[0]
@@ -146,7 +147,7 @@ class FactoredSampler:
 
     def likelihood(self, states: np.ndarray, actions: np.ndarray, next_states: np.ndarray) -> np.ndarray:
         """p(next_state | state, action) per row, summed over the intermediates."""
-        return self._likelihood(self._batch(states, actions), next_states, self.interm, self.next)
+        return self._likelihood(self.batch(states, actions), next_states, self.interm, self.next)
 
     def _likelihood(self, batch: Batch, next_states: np.ndarray, interm, nxt_evs) -> np.ndarray:
         n = batch.n
