@@ -620,4 +620,3 @@ def test_engine_intended_differences(body, swipl):
     queries = swipl.work / "intended.queries"
     queries.write_text("query(q, 1).\n", encoding="utf-8")
     assert symbio_answers(engine, "q/1")[:4] == swipl("solve", str(kb), str(queries))[:4]
-
