@@ -578,6 +578,7 @@ def simulate_cmd(model, instance, copts, declared, max_states, verbose, policy, 
 @handles_errors
 def run_cmd(robot, days, seed, world, log_path, log_times, steps_per_day, max_mission_steps, as_json):
     """Simulate ROBOT (a robot file) for N days in closed loop; summarise missions, help requests, latency."""
+    from .runtime.jsonlog import JsonLog
     from .runtime.robot import read_robot
     from .runtime.run import run_days
 
@@ -586,10 +587,7 @@ def run_cmd(robot, days, seed, world, log_path, log_times, steps_per_day, max_mi
     log = None
     try:
         if log_path:
-            try:
-                log = open(log_path, "w", encoding="utf-8")
-            except OSError as exc:
-                raise UsageError(f"cannot write {log_path}: {exc.strerror}") from None
+            log = JsonLog(log_path, truncate=True)
         if as_json:
             summary = run_days(spec, days, seed, steps_per_day, max_mission_steps, log, world_spec, log_times)
         else:

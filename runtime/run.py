@@ -13,13 +13,13 @@ times are left out of it unless asked for).
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..compiler.ir.values import Compound, format_value
+from .jsonlog import as_json_log
 from .robot import RobotSpec
 from .session import RobotSession
 from .world import World
@@ -81,7 +81,12 @@ def _persons(session: RobotSession) -> set:
 
 def run_days(robot: RobotSpec, days: int, seed: int, steps_per_day: int = 100, max_mission_steps: int = 40,
              log=None, world: RobotSpec | None = None, log_times: bool = False, progress=None) -> Summary:
-    """Simulate ``days`` days; write one JSON line per step to ``log`` (a text file) if given."""
+    """Simulate ``days`` days; write one JSON line per step to ``log`` if given.
+
+    ``log`` is a :class:`~.jsonlog.JsonLog` (each line one ``os.write``) or a
+    text stream (written and flushed line by line).
+    """
+    log = as_json_log(log)
     session = RobotSession(robot)
     rng = np.random.default_rng(seed)
     sim = World(rng, world)
@@ -123,8 +128,7 @@ def run_days(robot: RobotSpec, days: int, seed: int, steps_per_day: int = 100, m
                 session.switch(start)
                 mission_start = None
             if log is not None:
-                log.write(json.dumps(entry, separators=(",", ":"), allow_nan=False) + "\n")
-                log.flush()
+                log.write(entry)
         if mission_start is not None:
             summary.missions_failed += 1
         summary.days += 1
