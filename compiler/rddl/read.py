@@ -129,9 +129,8 @@ def _wrap(parser_module, tabmodule: str | None):
             raise _SyntaxFailure(f"syntax error at {p.value!r}", p.lexpos, p.lineno)
 
         def parse_blocks(self, text: str) -> dict:
-            self.lexer._lexer.lineno = 1
-            self._input = text
-            return self._parser.parse(input=text, lexer=self.lexer) or {}
+            # ply's line counter runs on between texts; locations come from offsets (_location)
+            return self.parse(text) or {}
 
     parser = QuietParser()
     kwargs = dict(write_tables=False, debug=False, errorlog=yacc.NullLogger())
@@ -327,8 +326,9 @@ class _Adapter:
 
     @staticmethod
     def _unwrap(x):
-        while hasattr(x, "_expr"):
-            x = x._expr
+        """A parser's Expression as the (tag, body) tuple it wraps (it indexes like one)."""
+        while hasattr(x, "etype") and not isinstance(x, tuple):
+            x = tuple(x)
         return x
 
     def expr(self, x) -> A.Node:
