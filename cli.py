@@ -607,6 +607,24 @@ def run_cmd(robot, days, seed, world, log_path, log_times, steps_per_day, max_mi
     _print_run_summary(data)
 
 
+@cli.command("serve")
+@click.argument("robot", type=click.Path(exists=True, dir_okay=False))
+@click.option("--port", type=click.IntRange(0, 65535),
+              help="Serve TCP on 127.0.0.1:PORT instead of stdin/stdout (0: any free port, printed first).")
+@click.option("--log", "log_path", type=click.Path(dir_okay=False),
+              help="Append one JSON line per request and reply here.")
+@handles_errors
+def serve_cmd(robot, port, log_path):
+    """Plan for a real robot: ROBOT's domains answer JSON-line requests (observations or state) with actions.
+
+    One JSON object per line in, one per line out; see symbio.runtime.serve for the protocol.
+    """
+    from .runtime.robot import read_robot
+    from .runtime.serve import serve
+
+    serve(read_robot(robot), port, log_path)
+
+
 def _print_run_summary(data: dict) -> None:
     from rich.table import Table
 
