@@ -2,8 +2,10 @@
 
 Phases, in order: ``program`` (clauses, includes, classification) and
 ``observations``; ``rules`` (timed clauses in normal form); ``ground`` and
-``asp`` (relaxed-reachability grounding); ``dist``, ``frame`` and ``lower``
-(distributions, frame axioms, instances to IR entries). ``frontend`` runs
+``asp`` (relaxed-reachability grounding); ``dist``, ``frame``, ``conditions``,
+``lower`` and ``root`` (distributions, frame axioms, instance conditions,
+instances to IR entries, the real step's state); ``sensors`` runs the
+observation rules backwards (a state's observations, for sessions). ``frontend`` runs
 them; ``prolog`` holds the Prolog reader and engine they share.
 """
 
