@@ -1,9 +1,12 @@
-"""Value patterns of a robot file: ``want(P, O)``, ``@robert``, ``true``, ``P``.
+"""Value patterns of a robot file: ``want(P, O)``, ``(none, none)``, ``@robert``, ``true``, ``P``.
 
 A pattern is a term: a capitalised name or ``_`` is a variable (it binds to
 any value; ``_`` binds nothing), a number is a number, ``true``/``false``
-match RDDL's booleans, and anything else is an atom or a compound
-``name(arg, ...)`` matching a value of the same shape.
+match RDDL's booleans (and DDC's atoms of those names), ``(a, b)`` is
+Prolog's tuple ``','(a, b)``, and anything else is an atom or a compound
+``name(arg, ...)`` matching a value of the same shape. A hand-over's
+variable names are patterns too: ``mission(P)`` names every ``mission(...)``
+variable and binds ``P`` to the argument of the one that matches.
 """
 
 from __future__ import annotations
@@ -11,7 +14,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-from ..compiler.ir.values import Compound
+from ..compiler.ir.values import Compound, tuple_term
 from ..errors import Location, ParseError
 
 _TOKEN = re.compile(r"\s*(?:(?P<name>@?[A-Za-z_][A-Za-z0-9_\-]*|-?\d+(?:\.\d+)?|'[^']*')|(?P<punct>[(),]))")
@@ -19,6 +22,8 @@ _TOKEN = re.compile(r"\s*(?:(?P<name>@?[A-Za-z_][A-Za-z0-9_\-]*|-?\d+(?:\.\d+)?|
 
 @dataclass(frozen=True)
 class PVar:
+    """A pattern variable (``P``, ``_``)."""
+
     name: str
 
 
@@ -30,7 +35,7 @@ def parse_pattern(text: str, where: Location | None = None):
             break
         m = _TOKEN.match(text, pos)
         if not m:
-            raise ParseError(f"cannot read the pattern {text!r} at {text[pos:]!r}", where)
+            raise ParseError(f"cannot read the pattern {text!r} at {text[pos:].strip()!r}", where)
         tokens.append(m.group("name") or m.group("punct"))
         pos = m.end()
     if not tokens:
@@ -42,8 +47,13 @@ def parse_pattern(text: str, where: Location | None = None):
 
 
 def _term(tokens, i, text, where):
+    if i >= len(tokens):
+        raise ParseError(f"cannot read the pattern {text!r}: it ends too early", where)
     tok = tokens[i]
-    if tok in "(),":
+    if tok == "(":  # a parenthesised term or a tuple
+        items, j = _arguments(tokens, i + 1, text, where)
+        return tuple_term(*items), j
+    if tok in "),":
         raise ParseError(f"cannot read the pattern {text!r}: unexpected {tok!r}", where)
     if re.fullmatch(r"-?\d+", tok):
         return int(tok), i + 1
@@ -54,17 +64,32 @@ def _term(tokens, i, text, where):
     if tok[0].isupper() or tok[0] == "_":
         return PVar(tok), i + 1
     if i + 1 < len(tokens) and tokens[i + 1] == "(":
-        args, j = [], i + 2
-        while True:
-            arg, j = _term(tokens, j, text, where)
-            args.append(arg)
-            if j < len(tokens) and tokens[j] == ",":
-                j += 1
-                continue
-            if j < len(tokens) and tokens[j] == ")":
-                return Compound(tok, tuple(args)), j + 1
-            raise ParseError(f"cannot read the pattern {text!r}: ')' expected", where)
+        args, j = _arguments(tokens, i + 2, text, where)
+        return Compound(tok, tuple(args)), j
     return tok, i + 1
+
+
+def _arguments(tokens, j, text, where):
+    """Comma-separated terms up to the closing parenthesis; (terms, index after it)."""
+    items = []
+    while True:
+        item, j = _term(tokens, j, text, where)
+        items.append(item)
+        if j < len(tokens) and tokens[j] == ",":
+            j += 1
+            continue
+        if j < len(tokens) and tokens[j] == ")":
+            return items, j + 1
+        raise ParseError(f"cannot read the pattern {text!r}: ')' expected", where)
+
+
+def variables(pattern) -> set[str]:
+    """The names of the variables ``pattern`` binds (``_`` binds none)."""
+    if isinstance(pattern, PVar):
+        return set() if pattern.name == "_" else {pattern.name}
+    if isinstance(pattern, Compound):
+        return set().union(*(variables(a) for a in pattern.args))
+    return set()
 
 
 def matches(pattern, value, bindings: dict) -> bool:
@@ -82,7 +107,7 @@ def _match(p, v, b: dict) -> bool:
         if p.name == "_":
             return True
         if p.name in b:
-            return b[p.name] == v
+            return _same(b[p.name], v)
         b[p.name] = v
         return True
     if isinstance(v, bool):
@@ -90,9 +115,14 @@ def _match(p, v, b: dict) -> bool:
     if isinstance(p, Compound):
         return (isinstance(v, Compound) and v.functor == p.functor and len(v.args) == len(p.args)
                 and all(_match(a, x, b) for a, x in zip(p.args, v.args)))
-    if isinstance(p, (int, float)) and isinstance(v, (int, float)):
-        return p == v
-    return p == v
+    return _same(p, v)
+
+
+def _same(a, b) -> bool:
+    """Equal values; a boolean equals only a boolean (Python's ``True == 1`` would say otherwise)."""
+    if isinstance(a, bool) or isinstance(b, bool):
+        return isinstance(a, bool) and isinstance(b, bool) and a == b
+    return a == b
 
 
 def bind(pattern, bindings: dict, language: str):
@@ -106,3 +136,31 @@ def bind(pattern, bindings: dict, language: str):
     if language == "rddl" and pattern in ("true", "false"):
         return pattern == "true"
     return pattern
+
+
+def match_state(entries, state) -> dict | None:
+    """Bindings under which every (name pattern, value pattern) entry holds in ``state``, or None.
+
+    ``state`` maps variable names to values; an entry holds when some
+    variable whose name matches its name pattern has a value matching its
+    pattern. Entries are tried in order, backtracking over the variables a
+    name pattern matches (``"mission(P)" = "true"`` then ``wants = "P"``).
+    An undefined variable (DDC's UNDEF) matches nothing.
+    """
+    from ..compiler.ir.model import UNDEF
+
+    items = [(name, value) for name, value in state.items() if value is not UNDEF]
+
+    def solve(i: int, bindings: dict):
+        if i == len(entries):
+            return bindings
+        name_pattern, value_pattern = entries[i]
+        for name, value in items:
+            trial = dict(bindings)
+            if _match(name_pattern, name, trial) and _match(value_pattern, value, trial):
+                found = solve(i + 1, trial)
+                if found is not None:
+                    return found
+        return None
+
+    return solve(0, {})
