@@ -24,10 +24,12 @@ A robot file is TOML (``domains/robot.toml`` is the seed paper's robot)::
     from = "mission"
     to = "wandering"                     # no `when`: when the mission's state is terminal
 
-At a hand-over the new domain starts from its ``start``, overridden by every
-state variable both domains have (same name: the robot is where it was) and
-then by ``set``. A mistake in the file is a ParseError or UsageError at its
-``file:line:col``.
+A variable's name may be a pattern too (``"mission(P)" = "true"``: some
+``mission(...)`` variable is true, and ``P`` is its argument); the patterns
+are :mod:`.patterns`. At a hand-over the new domain starts from its
+``start``, overridden by every state variable both domains have (same name:
+the robot is where it was) and then by ``set``. A mistake in the file is a
+ParseError or UsageError at its ``file:line:col``.
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ import sys
 from dataclasses import dataclass
 
 from ..errors import Location, ParseError, UsageError
+from .patterns import parse_pattern, variables
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -54,6 +57,18 @@ class DomainSpec:
     start: str | None                # DDC observations / RDDL instance (absolute), or None
     backend: str
     settings: tuple[tuple[str, object], ...]
+    location: Location               # of the domain's table
+    settings_location: Location | None = None
+
+
+@dataclass(frozen=True)
+class Entry:
+    """``variable = "pattern"`` of a hand-over's ``when`` or ``set``, read."""
+
+    name_text: str
+    pattern_text: str
+    name: object                     # the variable's name as a pattern (:mod:`.patterns`)
+    pattern: object
     location: Location
 
 
@@ -66,10 +81,14 @@ class Handover:
     when: tuple[tuple[str, str], ...]   # (variable, pattern); empty: when the state is terminal
     set: tuple[tuple[str, str], ...]    # (variable, pattern) of the target domain
     location: Location
+    when_entries: tuple[Entry, ...] = ()
+    set_entries: tuple[Entry, ...] = ()
 
 
 @dataclass(frozen=True)
 class RobotSpec:
+    """A robot file, read and checked: its domains and hand-overs."""
+
     path: str
     start: str
     domains: tuple[DomainSpec, ...]
@@ -98,116 +117,263 @@ def read_robot(path: str) -> RobotSpec:
     except UnicodeDecodeError as exc:
         raise ParseError(f"not UTF-8 text ({exc.reason})", Location(path)) from None
     except tomllib.TOMLDecodeError as exc:
-        message = str(exc)
-        m = _AT.search(message)
-        loc = Location(path, int(m.group(1)), int(m.group(2))) if m else Location(path)
-        raise ParseError(_AT.sub("", message).strip(), loc) from None
+        raise ParseError(_AT.sub("", str(exc)).replace("(at end of document)", "at the end of the file").strip(),
+                         _decode_location(path, text, str(exc))) from None
     return _check(path, text, data)
 
 
+def _decode_location(path: str, text: str, message: str) -> Location:
+    m = _AT.search(message)
+    if m:
+        return Location(path, int(m.group(1)), int(m.group(2)))
+    if "end of document" in message:
+        lines = text.splitlines() or [""]
+        return Location(path, len(lines), len(lines[-1]) + 1)
+    return Location(path)
+
+
+_TOKEN = re.compile(r'''(?P<nl>\n)|(?P<ws>[ \t\r]+)|(?P<comment>\#[^\n]*)
+    |(?P<mstr>"""(?:[^\\]|\\.)*?"""|\'\'\'.*?\'\'\')|(?P<str>"(?:[^"\\\n]|\\.)*"|'[^'\n]*')
+    |(?P<punct>[\[\]{}=,.])|(?P<bare>[^\s\[\]{}=,\#"'.]+)|(?P<other>.)''', re.X | re.S)
+
+
 class _Locator:
-    """Lines of keys and table headers in the TOML text (TOML values keep no positions)."""
+    """Where each key of a TOML text is: key path -> Location (tomllib's values keep no positions).
+
+    A key path is a tuple of keys, with an array's index after its key:
+    ``("domains", "wandering", "model")``, ``("handover", 1, "when", "mission")``.
+    The text has already been read by tomllib, so this scan can be lenient.
+    """
 
     def __init__(self, path: str, text: str):
         self.path = path
-        self.lines = text.splitlines()
+        self.keys: dict[tuple, Location] = {}
+        starts = [0] + [m.end() for m in re.finditer(r"\n", text)]
+        self._tokens = []
+        for m in _TOKEN.finditer(text):
+            if m.lastgroup in ("ws", "comment"):
+                continue
+            line = _bisect(starts, m.start())
+            self._tokens.append((m.lastgroup, m.group(), Location(path, line + 1, m.start() - starts[line] + 1)))
+        self._i = 0
+        self._scan()
 
-    def of(self, *keys: str, index: int | None = None) -> Location:
-        """The line of the last key under the header of the others (best effort)."""
-        start = 0
-        if len(keys) > 1 or index is not None:
-            header = ".".join(keys[:-1]) if index is None else keys[0]
-            seen = -1
-            for i, line in enumerate(self.lines):
-                s = line.strip()
-                if s in (f"[{header}]", f"[[{header}]]"):
-                    seen += 1
-                    if index is None or seen == index:
-                        start = i
-                        break
-        key = keys[-1] if index is None or len(keys) > 1 else None
-        if key:
-            pattern = re.compile(rf"^\s*\"?{re.escape(key)}\"?\s*=")
-            for i in range(start, len(self.lines)):
-                if pattern.match(self.lines[i]):
-                    return Location(self.path, i + 1, self.lines[i].index(key) + 1 if key in self.lines[i] else 1)
-        return Location(self.path, start + 1, 1)
+    def of(self, *path) -> Location:
+        """The location of ``path``, or of its longest prefix the text has (the file's start if none)."""
+        for n in range(len(path), 0, -1):
+            if path[:n] in self.keys:
+                return self.keys[path[:n]]
+        return Location(self.path, 1, 1)
+
+    # --- the scan -----------------------------------------------------------------
+
+    def _peek(self):
+        return self._tokens[self._i] if self._i < len(self._tokens) else ("end", "", None)
+
+    def _next(self):
+        tok = self._peek()
+        self._i += 1
+        return tok
+
+    def _scan(self) -> None:
+        table, arrays = (), {}
+        while self._i < len(self._tokens):
+            kind, text, _ = self._peek()
+            if kind == "nl":
+                self._next()
+            elif text == "[":
+                self._next()
+                double = self._peek()[1] == "[" and self._adjacent()
+                if double:
+                    self._next()
+                keys = self._dotted()
+                path = ()
+                for k, (key, loc) in enumerate(keys):
+                    path += (key,)
+                    if double and k == len(keys) - 1:
+                        arrays[path] = arrays.get(path, 0) + 1
+                    if path in arrays:
+                        path += (arrays[path] - 1,)
+                    self.keys.setdefault(path, loc)
+                table = path
+                self._skip_line()
+            elif kind in ("bare", "str"):
+                self._keyval(table)
+            else:
+                self._skip_line()
+
+    def _dotted(self) -> list[tuple[str, Location]]:
+        keys = []
+        while True:
+            kind, text, loc = self._next()
+            if kind == "str":
+                text = text[1:-1]
+            elif kind != "bare":
+                return keys
+            keys.append((text, loc))
+            if self._peek()[1] != ".":
+                return keys
+            self._next()
+
+    def _keyval(self, prefix: tuple) -> None:
+        path = prefix
+        for key, loc in self._dotted_before_equals():
+            path += (key,)
+            self.keys.setdefault(path, loc)
+        self._value(path)
+
+    def _dotted_before_equals(self):
+        keys = self._dotted()
+        if self._peek()[1] == "=":
+            self._next()
+        return keys
+
+    def _value(self, path: tuple) -> None:
+        kind, text, _ = self._next()
+        if text == "{":
+            while self._peek()[1] not in ("}", "") and self._peek()[0] != "end":
+                if self._peek()[1] == ",":
+                    self._next()
+                elif self._peek()[0] in ("bare", "str"):
+                    self._keyval(path)
+                else:
+                    self._next()
+            self._next()
+        elif text == "[":
+            index = 0
+            while self._peek()[0] != "end" and self._peek()[1] != "]":
+                if self._peek()[1] == "," or self._peek()[0] == "nl":
+                    self._next()
+                    continue
+                self._value(path + (index,))
+                index += 1
+            self._next()
+        else:  # a scalar; floats and dates read as several tokens
+            while self._peek()[0] not in ("nl", "end") and self._peek()[1] not in (",", "}", "]"):
+                self._next()
+
+    def _adjacent(self) -> bool:
+        """Whether the next token starts right after the previous one (``[[`` of a header)."""
+        before, after = self._tokens[self._i - 1][2], self._tokens[self._i][2]
+        return before.line == after.line and after.col == before.col + 1
+
+    def _skip_line(self) -> None:
+        while self._peek()[0] not in ("nl", "end"):
+            self._next()
+
+
+def _bisect(starts: list[int], offset: int) -> int:
+    lo, hi = 0, len(starts)
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if starts[mid] <= offset:
+            lo = mid
+        else:
+            hi = mid
+    return lo
 
 
 def _check(path: str, text: str, data: dict) -> RobotSpec:
     at = _Locator(path, text)
     base = os.path.dirname(os.path.abspath(path))
 
-    def need(table: dict, key: str, kind, where: tuple[str, ...], index=None):
+    def need(table: dict, key: str, kind, where: tuple):
         if key not in table:
-            raise ParseError(f"missing {key!r}", at.of(*where, index=index) if where else Location(path, 1, 1))
+            raise ParseError(f"missing {key!r}" + (f" in {_dotted(where)}" if where else ""), at.of(*where))
         value = table[key]
         if not isinstance(value, kind):
-            raise ParseError(f"{key!r} must be {_kind(kind)}", at.of(*where, key, index=index))
+            raise ParseError(f"{key!r} must be {_kind(kind)}", at.of(*where, key))
         return value
 
     unknown = sorted(set(data) - {"start", "domains", "handover"})
     if unknown:
         raise ParseError(f"unknown key {unknown[0]!r} (expected start, domains, handover)", at.of(unknown[0]))
-    domains_table = need(data, "domains", dict, ())
-    domains = []
-    for name, d in domains_table.items():
-        where = ("domains", name)
-        if not isinstance(d, dict):
-            raise ParseError(f"domains.{name} must be a table", at.of("domains", name))
-        extra = sorted(set(d) - {"model", "start", "backend", "settings"})
-        if extra:
-            raise ParseError(f"unknown key {extra[0]!r} in domains.{name}"
-                             " (expected model, start, backend, settings)", at.of(*where, extra[0]))
-        model = os.path.join(base, need(d, "model", str, where))
-        if not os.path.isfile(model):
-            raise UsageError(f"domains.{name}.model: no such file {model}", at.of(*where, "model"))
-        start = d.get("start")
-        if start is not None:
-            if not isinstance(start, str):
-                raise ParseError("'start' must be a path", at.of(*where, "start"))
-            start = os.path.join(base, start)
-            if not os.path.isfile(start):
-                raise UsageError(f"domains.{name}.start: no such file {start}", at.of(*where, "start"))
-        backend = d.get("backend", "vi")
-        if not isinstance(backend, str):
-            raise ParseError("'backend' must be a name", at.of(*where, "backend"))
-        settings = d.get("settings", {})
-        if not isinstance(settings, dict):
-            raise ParseError("'settings' must be a table", at.of(*where, "settings"))
-        domains.append(DomainSpec(name, model, start, backend, tuple(sorted(settings.items())), at.of(*where)))
+    domains = [_domain(name, d, base, at, need) for name, d in need(data, "domains", dict, ()).items()]
     names = [d.name for d in domains]
     if not names:
         raise ParseError("the robot has no domains", at.of("domains"))
     start = data.get("start", names[0])
     if start not in names:
         raise ParseError(f"start {start!r} is not a domain (domains: {', '.join(names)})", at.of("start"))
-    handovers = []
     raw = data.get("handover", [])
     if not isinstance(raw, list):
         raise ParseError("'handover' must be an array of tables ([[handover]])", at.of("handover"))
-    for i, h in enumerate(raw):
-        where = ("handover",)
-        if not isinstance(h, dict):
-            raise ParseError("each handover must be a table", at.of("handover", index=i))
-        extra = sorted(set(h) - {"from", "to", "when", "set"})
-        if extra:
-            raise ParseError(f"unknown key {extra[0]!r} in a handover (expected from, to, when, set)",
-                             at.of(*where, extra[0], index=i))
-        source = need(h, "from", str, where, i)
-        target = need(h, "to", str, where, i)
-        for key, value in (("from", source), ("to", target)):
-            if value not in names:
-                raise ParseError(f"{key} {value!r} is not a domain (domains: {', '.join(names)})",
-                                 at.of(*where, key, index=i))
-        pairs = {}
-        for key in ("when", "set"):
-            table = h.get(key, {})
-            if not isinstance(table, dict) or not all(isinstance(v, str) for v in table.values()):
-                raise ParseError(f"'{key}' must be a table of variable = \"pattern\"", at.of(*where, key, index=i))
-            pairs[key] = tuple(table.items())
-        handovers.append(Handover(source, target, pairs["when"], pairs["set"], at.of(*where, "from", index=i)))
+    handovers = [_handover(i, h, names, at, need) for i, h in enumerate(raw)]
     return RobotSpec(os.path.abspath(path), start, tuple(domains), tuple(handovers))
+
+
+def _domain(name: str, d, base: str, at: _Locator, need) -> DomainSpec:
+    where = ("domains", name)
+    if not isinstance(d, dict):
+        raise ParseError(f"domains.{name} must be a table", at.of(*where))
+    extra = sorted(set(d) - {"model", "start", "backend", "settings"})
+    if extra:
+        raise ParseError(f"unknown key {extra[0]!r} in domains.{name}"
+                         " (expected model, start, backend, settings)", at.of(*where, extra[0]))
+    model = os.path.join(base, need(d, "model", str, where))
+    if not os.path.isfile(model):
+        raise UsageError(f"domains.{name}.model: no such file {model}", at.of(*where, "model"))
+    start = d.get("start")
+    if start is not None:
+        if not isinstance(start, str):
+            raise ParseError("'start' must be a path", at.of(*where, "start"))
+        start = os.path.join(base, start)
+        if not os.path.isfile(start):
+            raise UsageError(f"domains.{name}.start: no such file {start}", at.of(*where, "start"))
+    backend = d.get("backend", "vi")
+    if not isinstance(backend, str):
+        raise ParseError("'backend' must be a name", at.of(*where, "backend"))
+    from ..backends import get_backend
+    from ..errors import SymbioError
+
+    try:
+        get_backend(backend)
+    except SymbioError as err:
+        raise UsageError(err.message, at.of(*where, "backend")) from None
+    settings = d.get("settings", {})
+    if not isinstance(settings, dict):
+        raise ParseError("'settings' must be a table", at.of(*where, "settings"))
+    return DomainSpec(name, model, start, backend, tuple(sorted(settings.items())), at.of(*where),
+                      at.of(*where, "settings"))
+
+
+def _handover(i: int, h, names: list[str], at: _Locator, need) -> Handover:
+    where = ("handover", i)
+    if not isinstance(h, dict):
+        raise ParseError("each handover must be a table", at.of(*where))
+    extra = sorted(set(h) - {"from", "to", "when", "set"})
+    if extra:
+        raise ParseError(f"unknown key {extra[0]!r} in a handover (expected from, to, when, set)",
+                         at.of(*where, extra[0]))
+    source = need(h, "from", str, where)
+    target = need(h, "to", str, where)
+    for key, value in (("from", source), ("to", target)):
+        if value not in names:
+            raise ParseError(f"{key} {value!r} is not a domain (domains: {', '.join(names)})", at.of(*where, key))
+    entries = {}
+    for key in ("when", "set"):
+        table = h.get(key, {})
+        if not isinstance(table, dict):
+            raise ParseError(f"'{key}' must be a table of variable = \"pattern\"", at.of(*where, key))
+        read = []
+        for name, pattern in table.items():
+            loc = at.of(*where, key, name)
+            if not isinstance(pattern, str):
+                raise ParseError(f"{key}.{name}: the pattern must be a string (\"{pattern}\")", loc)
+            read.append(Entry(name, pattern, parse_pattern(name, loc), parse_pattern(pattern, loc), loc))
+        entries[key] = tuple(read)
+    bound = set().union(*(variables(e.name) | variables(e.pattern) for e in entries["when"]))
+    for e in entries["set"]:
+        loose = sorted((variables(e.name) | variables(e.pattern)) - bound)
+        if loose:
+            raise ParseError(f"set.{e.name_text}: {loose[0]} is not bound by the hand-over's 'when'", e.location)
+    return Handover(source, target, tuple((e.name_text, e.pattern_text) for e in entries["when"]),
+                    tuple((e.name_text, e.pattern_text) for e in entries["set"]), at.of(*where, "from"),
+                    entries["when"], entries["set"])
+
+
+def _dotted(where: tuple) -> str:
+    return ".".join(str(k) for k in where if not isinstance(k, int)) or "the file"
 
 
 def _kind(kind) -> str:
