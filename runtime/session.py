@@ -18,6 +18,7 @@ between them at its hand-overs (:mod:`.robot`).
 from __future__ import annotations
 
 import dataclasses
+import os
 import time
 from dataclasses import dataclass
 from typing import Mapping
@@ -31,12 +32,24 @@ from ..compiler.ir.values import Value, format_value
 from ..compiler.mdp.flatten import DEFAULT_MAX_STATES
 from ..compiler.mdp.sampler import FactoredSampler
 from ..errors import UsageError
-from .patterns import bind, matches, parse_pattern
+from .patterns import bind, match_state, matches, parse_pattern, variables
 from .robot import DomainSpec, RobotSpec
 
 
 def _style(model: Model) -> str:
     return "rddl" if model.language == "rddl" else "prolog"
+
+
+def _in_domain(value, domain) -> bool:
+    """Whether ``value`` (or UNDEF) is one of ``domain``'s; a boolean is not 0 or 1 here."""
+    if value is UNDEF:
+        return True
+    return any(value == d and isinstance(value, bool) == isinstance(d, bool) for d in domain)
+
+
+def _structure(model: Model) -> Model:
+    """The model without its start: two instances with equal structures differ only in their roots."""
+    return dataclasses.replace(model, name="", initial=(), sources=(), info=())
 
 
 def state_text(model: Model, values) -> dict[str, str]:
@@ -125,13 +138,18 @@ class DomainSession:
         self.step = 0
 
     def set_state(self, values: Mapping[Value, Value]) -> None:
-        """Make ``values`` (every state variable's) the root of the next decision."""
+        """Make ``values`` (every state variable's) the root of the next decision.
+
+        A DDC value the compiled domains lack is compiled in (from the
+        observations that give it); in RDDL, whose domains are complete, it
+        is a mistake.
+        """
         model = self.model
-        if all(values.get(v.name, UNDEF) is UNDEF or values[v.name] in v.domain for v in model.state_vars):
+        if all(_in_domain(values.get(v.name, UNDEF), v.domain) for v in model.state_vars):
             self.state = tuple(values.get(v.name, UNDEF) for v in model.state_vars)
             return
         if self._sensor_rules is None:
-            bad = next(v for v in model.state_vars if values.get(v.name, UNDEF) not in (*v.domain, UNDEF))
+            bad = next(v for v in model.state_vars if not _in_domain(values.get(v.name, UNDEF), v.domain))
             raise UsageError(f"{self.spec.name}: {format_value(values[bad.name], _style(model))} is not a value"
                              f" of {format_value(bad.name, _style(model))}")
         from ..compiler.ddc.sensors import observations_for
@@ -140,18 +158,40 @@ class DomainSession:
         observed.update(observations_for(self._sensor_rules, values))
         text = "\n".join(f"{k}: {v}" for k, v in sorted(observed.items()))
         self.model = self._compile(text)
-        start = self.model.initial[0].values
-        by_name = dict(zip([v.name for v in self.model.state_vars], start))
+        by_name = dict(zip([v.name for v in self.model.state_vars], self.model.initial[0].values))
         by_name.update({k: v for k, v in values.items() if k in by_name})
+        for v in self.model.state_vars:
+            if not _in_domain(by_name[v.name], v.domain):
+                raise UsageError(f"{self.spec.name}: no observation gives {format_value(v.name)} the value"
+                                 f" {format_value(by_name[v.name])}, which its compiled domain lacks")
         self.state = tuple(by_name[v.name] for v in self.model.state_vars)
 
     def observe(self, observation_text: str) -> None:
         """A real robot's observations (DDC: any observation format) as the next root."""
         if self.language != "ddc":
             raise UsageError(f"{self.spec.name} is an {self.language} domain: send its state as"
-                             " {\"state\": {fluent: value}} instead of observations")
+                             " {\"state\": {fluent: value}} or an instance file instead of observations")
         self.model = self._compile(observation_text)
         self.state = self.model.initial[0].values
+
+    def observe_instance(self, path: str) -> None:
+        """RDDL: the initial state of the instance file at ``path`` as the next root, by variable name.
+
+        The instance is compiled once (cached by path) to read its state;
+        when it declares the same state variables as the session's model, the
+        model (and so the backend's values) stays and only the root changes.
+        """
+        if self.language != "rddl":
+            raise UsageError(f"{self.spec.name} is a {self.language} domain: send its observations instead"
+                             " of an RDDL instance")
+        key = "instance:" + os.path.abspath(path)
+        model = self._cache.get(key)
+        if model is None:
+            model = self._cache[key] = compile_file(self.spec.model, path).model
+            self.compilations += 1
+        if _structure(model) != _structure(self.model):
+            self.model = model
+        self.set_state(dict(zip([v.name for v in model.state_vars], model.initial[0].values)))
 
     # --- deciding and stepping ---------------------------------------------------------
 
@@ -211,14 +251,21 @@ class RobotSession:
         self._check_handovers()
 
     def _check_handovers(self) -> None:
+        """Every variable a hand-over names is one of its domain's, and an RDDL value one of its values."""
         for h in self.robot.handovers:
-            for table, dom in ((h.when, h.source), (h.set, h.target)):
+            for entries, dom in ((h.when_entries, h.source), (h.set_entries, h.target)):
                 session = self.domains[dom]
-                for name, pattern in table:
-                    if session.find(name) is None:
+                for e in entries:
+                    named = [v for v in session.model.state_vars if matches(e.name, v.name, {})]
+                    if not named:
                         raise UsageError(f"the handover {h.source} -> {h.target}: {dom} has no state variable"
-                                         f" {name}", h.location)
-                    parse_pattern(pattern, h.location)
+                                         f" {e.name_text}", e.location)
+                    # RDDL domains are complete: a ground value outside them is a typo (none for @none)
+                    if session.language == "rddl" and not variables(e.pattern):
+                        value = bind(e.pattern, {}, "rddl")
+                        if not any(_in_domain(value, v.domain) for v in named):
+                            raise UsageError(f"the handover {h.source} -> {h.target}: {e.pattern_text} is not a"
+                                             f" value of {e.name_text} in {dom}", e.location)
 
     @property
     def session(self) -> DomainSession:
@@ -242,32 +289,34 @@ class RobotSession:
         for h in self.robot.handovers:
             if h.source != self.current:
                 continue
-            if h.when:
-                bindings: dict = {}
-                ok = True
-                for name, pattern in h.when:
-                    var = s.find(name)
-                    value = s.named()[var]
-                    if not matches(parse_pattern(pattern, h.location), value, bindings):
-                        ok = False
-                        break
-                if not ok:
+            if h.when_entries:
+                bindings = match_state([(e.name, e.pattern) for e in h.when_entries], s.named())
+                if bindings is None:
                     continue
-            elif not s.is_terminal():
-                continue
-            else:
+            elif s.is_terminal():
                 bindings = {}
-            self.switch(h.target, bindings, h.set)
+            else:
+                continue
+            self.switch(h.target, bindings, h.set_entries)
             return h.source, h.target
         return None
 
     def switch(self, target: str, bindings: Mapping | None = None, assignments=()) -> None:
-        """Start ``target`` from its start, carrying every variable it shares with the current domain."""
+        """Start ``target`` from its start, carrying every variable it shares with the current domain.
+
+        ``assignments`` then set the target's variables: read entries of a
+        hand-over's ``set``, or (variable, pattern) text pairs.
+        """
         if target not in self.domains:
             raise UsageError(f"no domain {target!r} (domains: {', '.join(self.domains)})")
         carried = dict(self.session.named())
         new = self.domains[target]
-        for name, pattern in assignments:
-            carried[new.find(name)] = bind(parse_pattern(pattern), bindings or {}, new.model.language)
+        for a in assignments:
+            name, pattern = (a.name, a.pattern) if hasattr(a, "pattern") else map(parse_pattern, a)
+            var = bind(name, bindings or {}, new.language)
+            if var not in new.start:
+                raise UsageError(f"{target} has no state variable {format_value(var, _style(new.model))}",
+                                 getattr(a, "location", None))
+            carried[var] = bind(pattern, bindings or {}, new.language)
         new.begin(carried)
         self.current = target
