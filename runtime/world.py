@@ -33,33 +33,45 @@ class World:
     def __init__(self, rng: np.random.Generator, spec: RobotSpec | None = None, max_states: int | None = None):
         self.rng = rng
         self.own = None
+        self.spec = spec
         if spec is not None:
             kwargs = {} if max_states is None else {"max_states": max_states}
             self.own = {d.name: DomainSession(d, **kwargs) for d in spec.domains}
 
     def act(self, session: DomainSession, action: str) -> Outcome:
         """Carry out ``action`` in the world of ``session``'s domain; the session's state becomes the outcome."""
-        if self.own is None:
-            model_session = session
-        else:
-            model_session = self.own.get(session.spec.name)
-            if model_session is None:
-                raise UsageError(f"the world file has no domain {session.spec.name!r}")
-            known = model_session.named()
-            known.update({k: v for k, v in session.named().items() if k in known})
-            model_session.set_state(known)
-        sampler = model_session.sampler()
-        a = model_session.action_index(action)
-        nxt, reward = sampler.step(model_session.rows(), np.array([a]), self.rng)
-        values = model_session.values_of(nxt[0])
-        if self.own is not None:
-            model_session.state = values
-            mine = session.named()
-            mine.update({k: v for k, v in model_session.named().items() if k in mine})
-            session.set_state(mine)
-        else:
+        world = session if self.own is None else self._world_of(session)
+        sampler = world.sampler()
+        a = world.action_index(action)
+        nxt, reward = sampler.step(world.rows(), np.array([a]), self.rng)
+        values = world.values_of(nxt[0])
+        if world is session:
             session.state = values
+        else:
+            world.state = values
+            mine = session.named()
+            mine.update({k: v for k, v in world.named().items() if k in mine})
+            session.set_state(mine)
         session.step += 1
         terminal = bool(sampler.terminal(nxt)[0])
         paid = float(reward[0]) + (float(sampler.terminal_reward(nxt)[0]) if terminal else 0.0)
         return Outcome(paid, terminal)
+
+    def _world_of(self, session: DomainSession) -> DomainSession:
+        """The world's session of ``session``'s domain, in the planner's state (by variable name).
+
+        When the planner's domain has just begun (step 0: a new day, a
+        hand-over), so does the world's, from its own start: what the world
+        has and the planner lacks starts afresh with the episode.
+        """
+        world = self.own.get(session.spec.name)
+        if world is None:
+            raise UsageError(f"the world file {self.spec.path} has no domain {session.spec.name!r}"
+                             f" (it has {', '.join(self.own)})")
+        if session.step == 0:
+            world.begin(session.named())
+        else:
+            known = world.named()
+            known.update({k: v for k, v in session.named().items() if k in known})
+            world.set_state(known)
+        return world
