@@ -73,9 +73,10 @@ def _persons(session: RobotSession) -> set:
     """Names that some domain's state variables take as their argument and some action names: the people."""
     out = set()
     for d in session.domains.values():
+        style = "rddl" if d.model.language == "rddl" else "prolog"  # RDDL's @lynda, unquoted
         for v in d.model.state_vars:
             if isinstance(v.name, Compound):
-                out.update(format_value(a).lstrip("@") for a in v.name.args)
+                out.update(format_value(a, style).lstrip("@") for a in v.name.args)
     return out
 
 
