@@ -340,3 +340,30 @@ def test_read_lines_holds_at_most_the_limit(size):
     assert got == [b"a", Oversized(25), b"", b"bb", Oversized(11), b"last"]
     assert list(read_lines(_chunks(b"z" * 30, size), limit=10, chunk=size)) == [Oversized(30)]
     assert list(read_lines(_chunks(b"z" * 10 + b"\n", size), limit=10, chunk=size)) == [b"z" * 10]
+
+
+# --- in process: odd JSON and symbio's own bugs --------------------------------------------------
+
+
+def test_odd_json_and_internal_errors_are_error_replies(capsys):
+    from symbio.runtime.robot import read_robot
+    from symbio.runtime.serve import Server
+    from symbio.runtime.session import RobotSession
+
+    server = Server(RobotSession(read_robot(ROBOT)))
+    for line in (b"[" * 200_000, b'{"state": {"goal": NaN}}', b'{"seed": 1}', b"{}", b"  ", b"null",
+                 b'{"observations": {}, "seed": -1}', b'{"command": "switch"}', b'{"command": "status", "x": 1}'):
+        reply = server.reply_to_line(line)
+        assert set(reply) == {"error"}, (line[:40], reply)
+
+    def broken(seed=None):
+        raise RuntimeError("a bug")
+
+    server.robot.decide = broken
+    reply = server.reply_to_line(json.dumps({"observations": observations("wandering_1.pl")}).encode())
+    assert reply == {"error": "internal error: RuntimeError: a bug"}
+    assert "RuntimeError: a bug" in capsys.readouterr().err          # the traceback, on stderr
+    del server.robot.decide
+    reply = server.reply_to_line(json.dumps({"observations": observations("wandering_2.txt")}).encode())
+    assert reply["action"] == "navigate(bed)"
+    assert (server.requests, server.errors) == (11, 10)
