@@ -105,6 +105,8 @@ class DomainSession:
         self.language = compiled.language
         self.compilations += 1
         self._cache[key] = compiled.model
+        if self.language == "rddl" and spec.start:  # observe_instance(start) needs no second compile
+            self._cache["instance:" + os.path.abspath(spec.start)] = compiled.model
         return compiled.model
 
     @property
