@@ -107,7 +107,7 @@ def _match(p, v, b: dict) -> bool:
         if p.name == "_":
             return True
         if p.name in b:
-            return _same(b[p.name], v)
+            return same_value(b[p.name], v)
         b[p.name] = v
         return True
     if isinstance(v, bool):
@@ -115,10 +115,10 @@ def _match(p, v, b: dict) -> bool:
     if isinstance(p, Compound):
         return (isinstance(v, Compound) and v.functor == p.functor and len(v.args) == len(p.args)
                 and all(_match(a, x, b) for a, x in zip(p.args, v.args)))
-    return _same(p, v)
+    return same_value(p, v)
 
 
-def _same(a, b) -> bool:
+def same_value(a, b) -> bool:
     """Equal values; a boolean equals only a boolean (Python's ``True == 1`` would say otherwise)."""
     if isinstance(a, bool) or isinstance(b, bool):
         return isinstance(a, bool) and isinstance(b, bool) and a == b

@@ -31,8 +31,8 @@ from ..compiler.ir.model import UNDEF, InitialState, Model
 from ..compiler.ir.values import Value, format_value
 from ..compiler.mdp.flatten import DEFAULT_MAX_STATES
 from ..compiler.mdp.sampler import FactoredSampler
-from ..errors import UsageError
-from .patterns import bind, match_state, matches, parse_pattern, variables
+from ..errors import SymbioError, UsageError
+from .patterns import bind, match_state, matches, parse_pattern, same_value, variables
 from .robot import DomainSpec, RobotSpec
 
 
@@ -44,7 +44,7 @@ def _in_domain(value, domain) -> bool:
     """Whether ``value`` (or UNDEF) is one of ``domain``'s; a boolean is not 0 or 1 here."""
     if value is UNDEF:
         return True
-    return any(value == d and isinstance(value, bool) == isinstance(d, bool) for d in domain)
+    return any(same_value(value, d) for d in domain)
 
 
 def _structure(model: Model) -> Model:
@@ -69,7 +69,13 @@ class DomainSession:
         settings = dict(spec.settings)
         common = {k: settings.pop(k, None) for k in ("horizon", "discount", "seed")}
         common["horizon"] = common["horizon"] if common["horizon"] is not None else settings.pop("depth", None)
-        self.settings = settings_for(self.backend, **common, **settings)
+        try:
+            self.settings = settings_for(self.backend, **common, **settings)
+        except SymbioError as err:  # the robot file's settings, so its line
+            if err.location is not None:
+                raise
+            raise type(err)(f"domains.{spec.name}.settings: {err.message}", spec.settings_location or spec.location,
+                            err.notes) from None
         self.compilations = 0
         self._cache: dict[str, Model] = {}
         self.language = None
