@@ -333,6 +333,8 @@ MISTAKES = [
     ("variable the domain lacks", 14, 'when = {{ mision = "want(P, O)" }}', UsageError, 14, 10),
     ("set variable the target lacks", 20, 'set = {{ goal = "none", misson = "none" }}', UsageError, 20, 24),
     ("unbound pattern variable", 15, 'set = {{ goal = "want(Q, O)" }}', ParseError, 15, 9),
+    ("unknown backend", 10, 'backend = "hyp"', UsageError, 10, 1),
+    ("bad backend settings", 10, 'settings = {{ episodes = "many" }}', UsageError, 10, 1),
     ("bad pattern", 14, 'when = {{ mission = "want(P, O" }}', ParseError, 14, 10),
 ]
 
@@ -372,7 +374,9 @@ def test_rddl_values_in_hand_overs_are_checked(tmp_path):
     path = _variant(tmp_path, "rddl", "typo.toml", **{r'set = \{ wants = "@none"': 'set = { wants = "none"'})
     with pytest.raises(UsageError, match="not a value of wants") as info:
         RobotSession(read_robot(path))
-    assert info.value.location.line == 33
+    with open(path, encoding="utf-8") as fh:
+        line = next(n for n, text in enumerate(fh, 1) if 'wants = "none"' in text)
+    assert (info.value.location.line, info.value.location.col) == (line, 9)
 
 
 # --- 6. patterns ----------------------------------------------------------------------------------
