@@ -581,22 +581,25 @@ def run_cmd(robot, days, seed, world, log_path, log_times, steps_per_day, max_mi
     from .runtime.jsonlog import JsonLog
     from .runtime.robot import read_robot
     from .runtime.run import run_days
+    from .runtime.session import RobotSession
 
     spec = read_robot(robot)
     world_spec = read_robot(world) if world else None
+    session = RobotSession(spec)  # compile before the progress bar: its errors print on their own line
     log = None
     try:
         if log_path:
             log = JsonLog(log_path, truncate=True)
         if as_json:
-            summary = run_days(spec, days, seed, steps_per_day, max_mission_steps, log, world_spec, log_times)
+            summary = run_days(spec, days, seed, steps_per_day, max_mission_steps, log, world_spec, log_times,
+                               session=session)
         else:
             from rich.progress import Progress
 
             with Progress(console=_console(), transient=False) as bar:
                 task = bar.add_task("days", total=days)
                 summary = run_days(spec, days, seed, steps_per_day, max_mission_steps, log, world_spec, log_times,
-                                   progress=lambda day: bar.advance(task))
+                                   progress=lambda day: bar.advance(task), session=session)
     finally:
         if log is not None:
             log.close()

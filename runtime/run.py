@@ -81,14 +81,18 @@ def _persons(session: RobotSession) -> set:
 
 
 def run_days(robot: RobotSpec, days: int, seed: int, steps_per_day: int = 100, max_mission_steps: int = 40,
-             log=None, world: RobotSpec | None = None, log_times: bool = False, progress=None) -> Summary:
+             log=None, world: RobotSpec | None = None, log_times: bool = False, progress=None,
+             session: RobotSession | None = None) -> Summary:
     """Simulate ``days`` days; write one JSON line per step to ``log`` if given.
+
+    ``session`` is a RobotSession of ``robot`` already compiled (the CLI
+    compiles before it draws its progress bar), else one is made.
 
     ``log`` is a :class:`~.jsonlog.JsonLog` (each line one ``os.write``) or a
     text stream (written and flushed line by line).
     """
     log = as_json_log(log)
-    session = RobotSession(robot)
+    session = session if session is not None else RobotSession(robot)
     rng = np.random.default_rng(seed)
     sim = World(rng, world)
     persons = _persons(session)

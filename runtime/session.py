@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import time
+from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Mapping
 
@@ -34,6 +35,10 @@ from ..compiler.mdp.sampler import FactoredSampler
 from ..errors import SymbioError, UsageError
 from .patterns import bind, match_state, matches, parse_pattern, same_value, variables
 from .robot import DomainSpec, RobotSpec
+
+# compiled roots a domain session keeps (a server fed noisy observations
+# must not grow without bound); a compile costs ~0.1 s on the case studies
+CACHE_SIZE = 32
 
 
 def _style(model: Model) -> str:
@@ -77,7 +82,7 @@ class DomainSession:
             raise type(err)(f"domains.{spec.name}.settings: {err.message}", spec.settings_location or spec.location,
                             err.notes) from None
         self.compilations = 0
-        self._cache: dict[str, Model] = {}
+        self._cache: OrderedDict[str, Model] = OrderedDict()  # observations -> model, the least recent first
         self.language = None
         self.model = self._compile(None)
         self.start = dict(zip([v.name for v in self.model.state_vars], self.model.initial[0].values))
@@ -97,9 +102,22 @@ class DomainSession:
 
     # --- compiling ------------------------------------------------------------------
 
+    def _remember(self, key: str, model: Model) -> Model:
+        """Cache a compiled model; past CACHE_SIZE, the least recently used (never the current) goes."""
+        self._cache[key] = model
+        self._cache.move_to_end(key)
+        while len(self._cache) > CACHE_SIZE:
+            oldest = next(iter(self._cache))
+            if self._cache[oldest] is getattr(self, "model", None):
+                self._cache.move_to_end(oldest)
+                oldest = next(iter(self._cache))
+            del self._cache[oldest]
+        return model
+
     def _compile(self, observation_text: str | None) -> Model:
         key = observation_text or ""
         if key in self._cache:
+            self._cache.move_to_end(key)
             return self._cache[key]
         spec = self.spec
         if spec.model.endswith((".rddl",)):
@@ -110,9 +128,9 @@ class DomainSession:
             compiled = compile_file(spec.model, None, DdcOptions(observations=spec.start) if spec.start else None)
         self.language = compiled.language
         self.compilations += 1
-        self._cache[key] = compiled.model
+        self._remember(key, compiled.model)
         if self.language == "rddl" and spec.start:  # observe_instance(start) needs no second compile
-            self._cache["instance:" + os.path.abspath(spec.start)] = compiled.model
+            self._remember("instance:" + os.path.abspath(spec.start), compiled.model)
         return compiled.model
 
     @property
@@ -195,7 +213,7 @@ class DomainSession:
         key = "instance:" + os.path.abspath(path)
         model = self._cache.get(key)
         if model is None:
-            model = self._cache[key] = compile_file(self.spec.model, path).model
+            model = self._remember(key, compile_file(self.spec.model, path).model)
             self.compilations += 1
         if _structure(model) != _structure(self.model):
             self.model = model
