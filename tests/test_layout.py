@@ -81,7 +81,7 @@ def imports(mod: str) -> list[tuple[str, list[str], int]]:
 
 def layer(mod: str) -> str:
     for prefix, name in (("compiler.ir", "ir"), ("compiler.mdp", "mdp"), ("compiler.ddc", "ddc"),
-                         ("compiler.rddl", "rddl"), ("backends", "backends")):
+                         ("compiler.rddl", "rddl"), ("backends", "backends"), ("runtime", "runtime")):
         if mod == prefix or mod.startswith(prefix + "."):
             return name
     return mod or "symbio"
@@ -94,6 +94,9 @@ ALLOWED = {
     "ddc": {"ir", "mdp", "errors", "options", "compiler.timers", "compiler.frontends"},
     "rddl": {"ir", "mdp", "errors", "options", "compiler.timers", "compiler.frontends"},
     "backends": {"ir", "mdp", "errors", "options"},
+    # sessions sit on top: any front end (DDC's sensors), the compiler, the backends; never the CLI
+    "runtime": {"ir", "mdp", "ddc", "rddl", "backends", "errors", "options", "compiler", "compiler.frontends",
+                "compiler.timers"},
 }
 
 
@@ -123,12 +126,17 @@ def test_nothing_imports_the_cli():
     assert users == []
 
 
+# underscore names that are documented public API of the standard library
+DOCUMENTED = {"os._exit", "_thread", "sys._getframe"}
+
+
 def test_no_module_imports_a_private_name_of_another():
     bad = []
     for mod in MODULES:
         for target, names, line in imports(mod):
             module_path = target.split(":", 1)[-1]
-            if any(part.startswith("_") and part != "__future__" for part in module_path.split(".") if part):
+            if module_path not in DOCUMENTED and any(part.startswith("_") and part != "__future__"
+                                                     for part in module_path.split(".") if part):
                 bad.append(f"{MODULES[mod]}:{line}: imports the private module {module_path}")
             for n in names:
                 if n.startswith("_") and not n.startswith("__"):
@@ -153,6 +161,7 @@ def test_no_module_reads_a_private_attribute_of_an_imported_module():
                         aliases.add(a.asname or a.name)
         for node in ast.walk(tree):
             if (isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__")
-                    and isinstance(node.value, ast.Name) and node.value.id in aliases):
+                    and isinstance(node.value, ast.Name) and node.value.id in aliases
+                    and f"{node.value.id}.{node.attr}" not in DOCUMENTED):
                 bad.append(f"{path}:{node.lineno}: {node.value.id}.{node.attr}")
     assert not bad, "\n".join(bad)
