@@ -1,10 +1,13 @@
 """The RDDL front end.
 
-Phases, in order: ``read`` (pyrddl, pyRDDLGym's parser as fallback, into one
-AST: ``ast``), ``ground`` and ``fold`` (grounding, constant folding), ``lift``
-(random sub-expressions to CPD outcomes), ``domains`` (finite int domains),
-``actions`` and ``bounds`` (joint actions under the preconditions).
-``frontend`` runs them.
+Phases, in order, each a function from frozen values to a frozen result:
+``read`` (pyrddl, pyRDDLGym's parser as fallback, into one AST: ``ast``),
+``grounded`` (the universe, on ``ground`` and ``fold``: grounding, constant
+folding), ``cpfs`` (decision lists, on ``lift``: random sub-expressions to
+CPD outcomes), ``domains`` (finite domains, the initial state), ``order``
+(dependency order), ``reward`` (additive terms, termination),
+``action_space`` (joint actions under the preconditions, on ``actions`` and
+``bounds``) and ``assemble`` (the model). ``frontend`` runs them.
 """
 
 from __future__ import annotations

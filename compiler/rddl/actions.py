@@ -8,7 +8,7 @@ non-default (fluent, value) choices in fluent order:
 
 * a subtree is pruned as soon as a constraint that mentions the newest
   choice cannot hold whatever the undecided fluents and the state are
-  (sound bounds, :mod:`.rddl_bounds`); linear constraints such as
+  (sound bounds, :mod:`.bounds`); linear constraints such as
   ``sum_{?c} take(?c) <= K`` are checked in constant time;
 * each joint action keeps, as its precondition, what the constraints still
   ask of the state once its action values are substituted; combinations whose

@@ -1,6 +1,6 @@
 """symbio's own syntax tree of an RDDL domain and instance.
 
-The readers (:mod:`.rddl_read`) parse the text with pyrddl or, for the RDDL
+The readers (:mod:`.read`) parse the text with pyrddl or, for the RDDL
 2018 syntax, with pyRDDLGym's parser, and one adapter turns either parse tree
 (nested tuples tagged with strings) into these classes. Everything after
 reading works on this tree: the grounder never sees a parser's tuples.

@@ -7,7 +7,7 @@ intermediate variables with their layers. :class:`Lowerer` grounds a
 deterministic formula under variable bindings into an IR expression: ``?x``
 becomes an object, non-fluents become constants, quantifiers and aggregations
 expand over their types, and everything constant folds away as it is built
-(:mod:`.rddl_fold`). Randomness is :mod:`.rddl_lift`'s business.
+(:mod:`.fold`). Randomness is :mod:`.lift`'s business.
 
 Values: ``bool`` for booleans, ``int`` and ``float`` for numbers, objects by
 name (``c1``) and enum literals with their ``@`` (``@high``).
