@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Mapping
+from collections.abc import Mapping
 
 from ...errors import GroundingError
 from ..ir.expr import Const, Expr, Layer, Ref, refs
