@@ -362,7 +362,9 @@ def test_the_first_error_in_text_order_is_reported():
 
 
 def test_huge_integer_and_float_literals():
-    assert "too long" in error_of("x(" + "9" * 5000 + ").").message
+    assert one("x(" + "9" * 5000 + ").") == s("x", int("9" * 5000))   # a big integer (issue 14)
+    assert "too long" in error_of("x(" + "9" * 10001 + ").").message
+    assert "too long" in error_of("x(0x" + "f" * 9000 + ").").message
     assert "out of range" in error_of("x(1.0e999).").message
     assert one("x(123456789012345678901234567890).") == s("x", 123456789012345678901234567890)
 

@@ -42,7 +42,7 @@ from .rules import (
     TimedRule,
     ValueTest,
 )
-from .prolog.terms import Atom, Number, String, Struct, Term, Var, list_items
+from .prolog.terms import Atom, Number, String, Struct, Term, Var, list_items, location, to_text
 from ..ir.values import Compound, Value, sort_key
 
 
@@ -50,9 +50,27 @@ class NotAsp(Exception):
     """This construct has no ASP translation here (the reason is the message)."""
 
 
+class Inexact(Exception):
+    """clingo's 32-bit integer arithmetic could not compute a goal exactly.
+
+    Raised after grounding when a check rule fired: some value reached by the
+    relaxed fixpoint leaves clingo's integers in an operation (or is not an
+    integer where arithmetic needs one). The caller grounds the domain in
+    Python instead, whose integers are exact.
+    """
+
+    def __init__(self, reason: str, location):
+        super().__init__(reason)
+        self.reason = reason
+        self.location = location
+
+
 _IDENT = re.compile(r"^[a-z][A-Za-z0-9_]*$")
 _RESERVED_WORDS = {"not", "inf", "sup"}
 _INT_LIMIT = 2**31 - 1
+_INT_MIN, _INT_MAX = -(2**31), 2**31 - 1   # clingo's integers; arithmetic wraps outside
+_HALF = 2**30                              # |a|, |b| < 2**30: a + b and a - b fit
+_ROOT = 46340                              # 46340**2 < 2**31 - 1: a * b fits
 
 
 def _quote(s: str) -> str:
@@ -187,6 +205,132 @@ def rule_variables(rule: TimedRule, path: tuple) -> list[str]:
 _COMPARE = {"<": "<", ">": ">", "=<": "<=", ">=": ">=", "=:=": "=", "=\\=": "!="}
 _ARITH = {"+": "+", "-": "-", "*": "*", "//": "/", "rem": "\\", "**": "**"}
 
+# An arithmetic goal is encoded with guards: conditions on its operands under
+# which clingo's 32-bit result is the exact one (operands are integers, no
+# operation leaves [-2**31, 2**31 - 1], no division by zero). The rule keeps
+# the guards, so clingo never derives a wrapped value; for each guard a check
+# rule over the literals before the goal derives symbio_overflow(K) where the
+# guard fails, and then the domain is grounded in Python (see Inexact).
+Guard = tuple[list[str], list[str]]   # (literals that hold when exact, one failing literal per check rule)
+Bounded = tuple[str, int, int]        # ASP text of an expression, bounds of its exact value
+
+
+@dataclass
+class Prefix:
+    """What precedes a goal in its ASP rule: the body literals, the Prolog goals and the
+    variables that value and action tests bind; check rules of the goal go to ``sink``."""
+
+    lits: list[str]
+    goals: list[Term]
+    bound: set
+    sink: list[str]
+
+
+def _restrict(t: Term, a: Bounded, lo: int, hi: int, guards: list[Guard]) -> Bounded:
+    """``a`` guarded to lie in [lo, hi]."""
+    x, alo, ahi = a
+    if alo >= lo and ahi <= hi:
+        return a
+    if alo == ahi or max(alo, lo) > min(ahi, hi):
+        raise NotAsp(f"the integer arithmetic of {to_text(t)} leaves clingo's 32-bit integers")
+    ok, fail = [], []
+    if alo < lo:
+        ok.append(f"{x} >= {lo}")
+        fail.append(f"{x} < {lo}")
+    if ahi > hi:
+        ok.append(f"{x} <= {hi}")
+        fail.append(f"{x} > {hi}")
+    guards.append((ok, fail))
+    return x, max(alo, lo), min(ahi, hi)
+
+
+def _nonzero(t: Term, b: Bounded, guards: list[Guard]) -> None:
+    x, lo, hi = b
+    if lo == hi == 0:
+        raise NotAsp(f"{to_text(t)} divides by zero")
+    if lo <= 0 <= hi:
+        guards.append(([f"{x} != 0"], [f"{x} = 0"]))
+
+
+def _times_range(c: int) -> tuple[int, int]:
+    """The x with x * c in clingo's integers (c != 0)."""
+    if c > 0:
+        return -((-_INT_MIN) // c), _INT_MAX // c
+    return -((-_INT_MAX) // c), _INT_MIN // c
+
+
+def _root(e: int) -> int:
+    """The largest r >= 1 with r ** e <= 2**31 - 1 (e >= 2)."""
+    if e > 31:
+        return 1
+    r = int(round(_INT_MAX ** (1.0 / e)))
+    while r ** e > _INT_MAX:
+        r -= 1
+    while (r + 1) ** e <= _INT_MAX:
+        r += 1
+    return r
+
+
+def _binary(t: Term, a: Bounded, b: Bounded, guards: list[Guard]) -> Bounded:
+    """``a op b`` for the functor of ``t``, operands guarded so that clingo computes it exactly."""
+    op = t.functor
+    const_a, const_b = a[1] == a[2], b[1] == b[2]
+    if op == "+":
+        if a[1] + b[1] < _INT_MIN or a[2] + b[2] > _INT_MAX:
+            if const_b:
+                a = _restrict(t, a, _INT_MIN - b[1], _INT_MAX - b[1], guards)
+            elif const_a:
+                b = _restrict(t, b, _INT_MIN - a[1], _INT_MAX - a[1], guards)
+            else:
+                a = _restrict(t, a, -_HALF, _HALF - 1, guards)
+                b = _restrict(t, b, -_HALF, _HALF - 1, guards)
+        return f"({a[0]} + {b[0]})", a[1] + b[1], a[2] + b[2]
+    if op == "-":
+        if a[1] - b[2] < _INT_MIN or a[2] - b[1] > _INT_MAX:
+            if const_b:
+                a = _restrict(t, a, _INT_MIN + b[1], _INT_MAX + b[1], guards)
+            elif const_a:
+                b = _restrict(t, b, a[1] - _INT_MAX, a[1] - _INT_MIN, guards)
+            else:
+                a = _restrict(t, a, -_HALF, _HALF - 1, guards)
+                b = _restrict(t, b, -_HALF, _HALF - 1, guards)
+        return f"({a[0]} - {b[0]})", a[1] - b[2], a[2] - b[1]
+    if op == "*":
+        corners = [x * y for x in (a[1], a[2]) for y in (b[1], b[2])]
+        if min(corners) < _INT_MIN or max(corners) > _INT_MAX:
+            if const_b:
+                a = _restrict(t, a, *_times_range(b[1]), guards)
+            elif const_a:
+                b = _restrict(t, b, *_times_range(a[1]), guards)
+            else:
+                a = _restrict(t, a, -_ROOT, _ROOT, guards)
+                b = _restrict(t, b, -_ROOT, _ROOT, guards)
+            corners = [x * y for x in (a[1], a[2]) for y in (b[1], b[2])]
+        return f"({a[0]} * {b[0]})", min(corners), max(corners)
+    if op in ("//", "rem"):
+        _nonzero(t, b, guards)
+        if a[1] == _INT_MIN and b[1] <= -1 <= b[2]:   # -2**31 / -1 traps in clingo
+            a = _restrict(t, a, _INT_MIN + 1, a[2], guards)
+        m = max(abs(a[1]), abs(a[2]))
+        if op == "rem":
+            m = min(m, max(abs(b[1]), abs(b[2])) - 1)
+        return f"({a[0]} {_ARITH[op]} {b[0]})", -m, m
+    if op == "**":
+        if not const_b or b[1] < 0:
+            raise NotAsp(f"{to_text(t)} has a variable or negative exponent")
+        e = b[1]
+        if e == 0:
+            return "1", 1, 1
+        if e >= 2:
+            r = _root(e)
+            a = _restrict(t, a, -r, r, guards)
+        lo, hi = a[1], a[2]
+        if e % 2:
+            return f"({a[0]} ** {e})", lo ** e, hi ** e
+        low = 0 if lo <= 0 <= hi else min(abs(lo), abs(hi)) ** e
+        return f"({a[0]} ** {e})", low, max(abs(lo), abs(hi)) ** e
+    raise NotAsp(f"the arithmetic of {to_text(t)} has no ASP translation")  # pragma: no cover
+
 
 class StaticEncoder:
     """Encodes static goals; predicates ASP cannot express become Python facts."""
@@ -198,6 +342,7 @@ class StaticEncoder:
         self.done: dict[str, bool] = {}  # indicator -> encoded (True) / failed (False)
         self.reasons: dict[str, str] = {}
         self._aux = 0
+        self.sites: list[tuple] = []  # symbio_overflow(K): (location, text) of goal K
 
     def predicate(self, ind: str) -> None:
         """Make ``ind`` available in ASP (rules or facts), or raise NotAsp."""
@@ -209,18 +354,23 @@ class StaticEncoder:
         self.done[ind] = True  # optimistic, for recursion
         clauses = self.engine.clauses.get(ind, [])
         saved = len(self.rules)
+        known = set(self.done)
         try:
             for head, body in clauses:
                 enc = TermEncoder()
                 for alt in _static_alternatives(body):
                     lits = []
-                    for goal in alt:
-                        lits.extend(self.goal(goal, enc))
+                    for i, goal in enumerate(alt):
+                        lits.extend(self.goal(goal, enc, Prefix(list(lits), alt[:i], set(), self.rules)))
                     _check_safe(head, alt, self.engine)
                     head_s = enc.term(head)
                     self.rules.append(f"{head_s} :- {', '.join(lits)}." if lits else f"{head_s}.")
         except NotAsp as exc:
             del self.rules[saved:]
+            # the predicates first encoded for this one lost their rules with it
+            for other in set(self.done) - known:
+                del self.done[other]
+                self.reasons.pop(other, None)
             # the Python engine can still list the predicate's answers
             try:
                 facts = self._facts(ind)
@@ -245,8 +395,8 @@ class StaticEncoder:
             out.append(f"#defined {name}/{arity}.")
         return out
 
-    def goal(self, goal: Term, enc: TermEncoder) -> list[str]:
-        """ASP body literals for one static goal."""
+    def goal(self, goal: Term, enc: TermEncoder, prefix: Prefix) -> list[str]:
+        """ASP body literals for one static goal, after ``prefix`` in its rule."""
         if isinstance(goal, Atom):
             if goal.name == "true":
                 return []
@@ -279,8 +429,8 @@ class StaticEncoder:
             for alt in alts:
                 check_bound(list(alt), set(), set(shared), self.engine)
                 lits = []
-                for g in alt:
-                    lits.extend(self.goal(g, sub))
+                for i, g in enumerate(alt):
+                    lits.extend(self.goal(g, sub, Prefix(list(lits), alt[:i], set(), self.rules)))
                 self.rules.append(f"{head} :- {', '.join(lits)}." if lits else f"{head}.")
             outer = f"{aux}({','.join(enc.var(v) for v in shared)})" if shared else aux
             return ["not " + outer]
@@ -290,13 +440,19 @@ class StaticEncoder:
             return [f"{enc.term(args[0])} != {enc.term(args[1])}"]
         if f in _COMPARE and len(args) == 2:
             self._no_floats(goal)
-            return [f"{self.arith(args[0], enc)} {_COMPARE[f]} {self.arith(args[1], enc)}"]
+            guards: list[Guard] = []
+            left, right = self.arith(args[0], enc, guards)[0], self.arith(args[1], enc, guards)[0]
+            return self._checked(goal, args, guards, prefix) + [f"{left} {_COMPARE[f]} {right}"]
         if ind == "is/2":
             self._no_floats(goal)
-            return [f"{enc.term(args[0])} = {self.arith(args[1], enc)}"]
+            guards = []
+            value = self.arith(args[1], enc, guards)[0]
+            return self._checked(goal, args[1:], guards, prefix) + [f"{enc.term(args[0])} = {value}"]
         if ind == "between/3":
             self._no_floats(goal)
-            return [f"{enc.term(args[2])} = {self.arith(args[0], enc)}..{self.arith(args[1], enc)}"]
+            guards = []
+            low, high = self.arith(args[0], enc, guards)[0], self.arith(args[1], enc, guards)[0]
+            return self._checked(goal, args[:2], guards, prefix) + [f"{enc.term(args[2])} = {low}..{high}"]
         if ind in ("member/2", "memberchk/2"):
             items, tail = list_items(args[1])
             if not (isinstance(tail, Atom) and tail.name == "[]"):
@@ -317,20 +473,49 @@ class StaticEncoder:
             raise NotAsp(f"unknown predicate {ind}")
         self.predicate(ind)
 
-    def arith(self, t: Term, enc: TermEncoder) -> str:
+    def arith(self, t: Term, enc: TermEncoder, guards: list[Guard]) -> Bounded:
+        """An integer expression in ASP with bounds of its value; ``guards`` gets the
+        conditions under which clingo computes it exactly."""
         if isinstance(t, Var):
-            return enc.term(t)
+            x = enc.term(t)
+            # an integer (a float, a big integer or a name lies outside clingo's integers)
+            guards.append(([f"{x} >= {_INT_MIN}", f"{x} <= {_INT_MAX}"], [f"{x} < {_INT_MIN}", f"{x} > {_INT_MAX}"]))
+            return x, _INT_MIN, _INT_MAX
         if isinstance(t, Number):
             if isinstance(t.value, float) or abs(t.value) > _INT_LIMIT:
                 raise NotAsp("a float or a big integer in arithmetic")
-            return str(t.value)
+            return str(t.value), t.value, t.value
         if isinstance(t, Struct) and len(t.args) == 2 and t.functor in _ARITH:
-            return f"({self.arith(t.args[0], enc)} {_ARITH[t.functor]} {self.arith(t.args[1], enc)})"
-        if isinstance(t, Struct) and len(t.args) == 1 and t.functor == "-":
-            return f"(-{self.arith(t.args[0], enc)})"
-        if isinstance(t, Struct) and len(t.args) == 1 and t.functor == "abs":
-            return f"|{self.arith(t.args[0], enc)}|"
+            a = self.arith(t.args[0], enc, guards)
+            return _binary(t, a, self.arith(t.args[1], enc, guards), guards)
+        if isinstance(t, Struct) and len(t.args) == 1 and t.functor in ("-", "abs"):
+            x, lo, hi = _restrict(t, self.arith(t.args[0], enc, guards), -_INT_MAX, _INT_MAX, guards)
+            if t.functor == "-":
+                return f"(-{x})", -hi, -lo
+            return f"|{x}|", 0 if lo <= 0 <= hi else min(abs(lo), abs(hi)), max(abs(lo), abs(hi))
         raise NotAsp(f"the arithmetic of {t} has no ASP translation")
+
+    def _checked(self, goal: Term, operands, guards: list[Guard], prefix: Prefix) -> list[str]:
+        """The literals of ``guards``, with a check rule per failing case over ``prefix``."""
+        if not guards:
+            return []
+        needed: set = set()
+        for t in operands:
+            needed |= set(_vars(t))
+        try:
+            check_bound(list(prefix.goals), set(prefix.bound), needed, self.engine)
+        except NotAsp:
+            raise NotAsp(f"the arithmetic of {to_text(goal)} reads a variable bound only after it") from None
+        k = len(self.sites)
+        self.sites.append((location(goal), to_text(goal)))
+        ok: dict[str, None] = {}
+        fails: dict[str, None] = {}
+        for lits, failing in guards:
+            ok.update(dict.fromkeys(lits))
+            fails.update(dict.fromkeys(failing))
+        for fail in fails:
+            prefix.sink.append(f"symbio_overflow({k}) :- {', '.join(prefix.lits + [fail])}.")
+        return list(ok)
 
     def _no_floats(self, goal: Term) -> None:
         if self.floats:
@@ -470,7 +655,8 @@ class AspGrounder:
                 if isinstance(item, tuple):
                     continue
                 if isinstance(item, StaticGoal):
-                    lits.extend(self.static.goal(item.goal, enc))
+                    prefix = Prefix(list(lits), list(prefix_goals), set(prefix_bound), lines)
+                    lits.extend(self.static.goal(item.goal, enc, prefix))
                     prefix_goals.append(item.goal)
                 elif isinstance(item, ValueTest):
                     self._want(item, list(lits), prefix_goals, prefix_bound, enc, lines)
@@ -562,7 +748,7 @@ class AspGrounder:
         for k, v in reach.observations:
             facts.append(f"symbio_obs({enc.value(k)},{enc.value(v)}).")
         decl = ["#defined symbio_val/2.", "#defined symbio_act/1.", "#defined symbio_obs/2.",
-                "#defined symbio_inst/3.", "#defined symbio_want/2."]
+                "#defined symbio_inst/3.", "#defined symbio_want/2.", "#defined symbio_overflow/1."]
         return "\n".join(decl + self.static.rules + facts + self.timed) + "\n"
 
     def solve(self, rules: list[TimedRule], rule_ids, reach: Reach, py) -> dict[int, list[Instance]]:
@@ -577,6 +763,10 @@ class AspGrounder:
         except RuntimeError as exc:
             detail = "; ".join(m.strip() for m in messages) or str(exc)
             raise GroundingError(f"clingo could not ground the domain's ASP translation: {detail}") from None
+        inexact = sorted(a.symbol.arguments[0].number for a in ctl.symbolic_atoms.by_signature("symbio_overflow", 1))
+        if inexact:
+            loc, text = self.static.sites[inexact[0]]
+            raise Inexact(f"{text} needs integers beyond clingo's 32 bits (or a non-integer operand)", loc)
         found: dict[int, list[Instance]] = {rid: [] for rid in rule_ids}
         for atom in ctl.symbolic_atoms.by_signature("symbio_val", 2):
             reach.add_value(decode(atom.symbol.arguments[0]), decode(atom.symbol.arguments[1]))

@@ -21,6 +21,7 @@ import os
 
 from ...errors import GroundingError
 from .prolog.engine import Engine, index_clauses
+from .asp import Inexact
 from .ground import ground
 from .lower import lower
 from .program import (
@@ -90,8 +91,13 @@ def compile_ddc(path: str, options: DdcOptions, timings: dict) -> tuple:
             for rid, reason in sorted(asp.python.items()):
                 rule = spec.rules[rid]
                 notes.append(f"{rule.loc}: grounded in Python, not ASP: {reason}")
-        grounding = ground(spec.rules, spec.engine, obs_values,
-                           asp_rules=set(asp.asp_ids) if asp else None, asp=asp)
+        try:
+            grounding = ground(spec.rules, spec.engine, obs_values,
+                               asp_rules=set(asp.asp_ids) if asp else None, asp=asp)
+        except Inexact as exc:
+            # clingo's integers are 32-bit; Python's are exact: the same model, later
+            notes.append(f"{exc.location}: {exc.reason}: the domain is grounded in Python")
+            grounding = ground(spec.rules, spec.engine, obs_values)
     world = _fact_arguments(program)
     for var, loc in grounding.undefined_reads():
         # only variables about things the world declares (object(coke) -> located(coke))

@@ -340,7 +340,7 @@ def lower_reward(ordered: Sequence[RuleInstances], conditions: Conditions, mode:
             cond = conditions.step(inst)
             if cond is None or cond == FALSE:
                 continue
-            terms.append(RewardTerm(cond, Const(float(value)), rule.loc))
+            terms.append(RewardTerm(cond, Const(_float(value, "reward", rule)), rule.loc))
     return Reward(mode, tuple(terms))
 
 
@@ -365,5 +365,14 @@ def max_value(ordered: Sequence[RuleInstances], static_max_value: float | None) 
         if insts:
             value = head_value(insts[0])
             if is_numeric(value) and not isinstance(value, bool):
-                return float(value)
+                return _float(value, "maxV bound", rule)
     return static_max_value
+
+
+def _float(value, what: str, rule: TimedRule) -> float:
+    """A number as the float the model computes with; an integer past the float range is refused."""
+    try:
+        return float(value)
+    except OverflowError:
+        digits = len(str(abs(value)))
+        raise GroundingError(f"the {what} is an integer of {digits} digits, too large for a float", rule.loc) from None

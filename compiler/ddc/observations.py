@@ -19,6 +19,7 @@ key given twice is an error that names both lines.
 from __future__ import annotations
 
 import json
+import math
 import re
 from dataclasses import dataclass, field
 
@@ -28,6 +29,7 @@ from .prolog.lexer import EOF, ERR, KIND, LAYOUT, NAME, PUNCT, QUOTED, START, ST
 from .prolog.operators import OperatorTable
 from .prolog.reader import read_source, read_term
 from .prolog.terms import NOWHERE, Atom, Number, String, Struct, Term, Var, list_items, to_text
+from ..ir.values import MAX_INT_DIGITS, allow_int_digits
 
 FORMATS = ("list", "lines", "json")
 
@@ -191,8 +193,29 @@ def _line_col(text: str, pos: int) -> tuple[int, int]:
 _WS = re.compile(r"[ \t\r\n]*")
 
 
+class _BadNumber(Exception):
+    """A JSON number symbio does not read (the message says why)."""
+
+
+def _json_int(digits: str) -> int:
+    if not allow_int_digits(len(digits)):
+        raise _BadNumber(f"an integer of {len(digits)} digits (symbio reads up to {MAX_INT_DIGITS})")
+    return int(digits)
+
+
+def _json_float(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value):
+        raise _BadNumber(f"the number {text} is out of the float range")
+    return value
+
+
+def _json_constant(name: str):
+    raise _BadNumber(f"{name} is not a number JSON allows")
+
+
 def _read_json(text: str, file: str, ops: OperatorTable) -> list[Observation]:
-    decoder = json.JSONDecoder()
+    decoder = json.JSONDecoder(parse_int=_json_int, parse_float=_json_float, parse_constant=_json_constant)
 
     def fail(message: str, pos: int):
         return ParseError(message, Location(file, *_line_col(text, pos)))
@@ -205,6 +228,8 @@ def _read_json(text: str, file: str, ops: OperatorTable) -> list[Observation]:
             return decoder.raw_decode(text, pos)
         except json.JSONDecodeError as exc:
             raise ParseError(f"invalid JSON: {exc.msg}", Location(file, exc.lineno, exc.colno)) from None
+        except _BadNumber as exc:
+            raise fail(f"invalid JSON: {exc}", pos) from None
 
     pos = skip(0)
     if not text.startswith("{", pos):

@@ -20,6 +20,23 @@ from .values import format_value, is_numeric
 PROB_TOLERANCE = 1e-9
 
 
+def _as_float(v) -> float | None:
+    """``v`` as a finite float, or None (inf, nan, an integer past the float range)."""
+    try:
+        f = float(v)
+    except OverflowError:
+        return None
+    return f if math.isfinite(f) else None
+
+
+def _shown(v) -> str:
+    """A number for a message: a long integer abbreviated."""
+    if isinstance(v, int) and not isinstance(v, bool) and abs(v) >= 10**30:
+        text = str(v)
+        return f"{text[:12]}...({len(text.lstrip('-'))} digits)"
+    return format_value(v)
+
+
 def validate(model: Model) -> Model:
     """Raise :class:`ModelError` unless ``model`` is a valid finite MDP; return it."""
     _Validator(model).run()
@@ -81,6 +98,10 @@ class _Validator:
             self.fail(f"boolean variable {v} has non-boolean values", v.source)
         if v.type is VarType.INT and not all(isinstance(x, int) and not isinstance(x, bool) for x in v.domain):
             self.fail(f"integer variable {v} has non-integer values", v.source)
+        for x in v.domain:
+            # the evaluator computes with floats: a number must be one
+            if isinstance(x, int) and not isinstance(x, bool) and _as_float(x) is None:
+                self.fail(f"{kind} variable {v} has the value {_shown(x)}, too large for a float", v.source)
 
     def check_expr(self, e: Expr, layers: set, ctx: str, source, next_before: int | None = None,
                    interm_before: int | None = None):

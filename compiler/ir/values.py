@@ -16,7 +16,23 @@ from __future__ import annotations
 
 import math
 import re
+import sys
 from typing import Union
+
+# Python converts decimal text to and from int only up to sys.get_int_max_str_digits()
+# digits (4,300 by default, against quadratic time). symbio reads integers of up to
+# MAX_INT_DIGITS digits exactly, and so has to let Python print them back.
+MAX_INT_DIGITS = 10_000
+
+
+def allow_int_digits(digits: int) -> bool:
+    """Let Python convert integers of ``digits`` decimal digits; False past MAX_INT_DIGITS."""
+    if digits > MAX_INT_DIGITS:
+        return False
+    limit = sys.get_int_max_str_digits()
+    if limit and limit < digits:
+        sys.set_int_max_str_digits(MAX_INT_DIGITS)
+    return True
 
 
 class Compound:

@@ -15,9 +15,11 @@ order. Deliberate choices where Prolog systems differ:
 from __future__ import annotations
 
 import bisect
+import math
 import re
 
 from ....errors import Location, ParseError
+from ...ir.values import MAX_INT_DIGITS, allow_int_digits
 
 # One pattern for every token, each match optionally preceded by blanks (group
 # `ws`). Alternatives are ordered by frequency where order does not matter; it
@@ -176,10 +178,11 @@ def _special_token(kind: str, m: re.Match, text: str, file: str, line: int, col:
         return (ERR, ParseError(message, Location(file, *where)), pos, end, where[0], where[1], layout, False)
 
     if kind == "int" or kind == "based":
-        try:
-            value = int(source, 10) if kind == "int" else int(source[2:], _BASES[source[1]])
-        except ValueError:   # Python refuses to convert very long decimal literals
-            return error(f"integer literal too long ({len(source)} digits)")
+        # the decimal digits of the value (a based literal's, at most one too many)
+        digits = len(source) if kind == "int" else int(len(source[2:]) * math.log10(_BASES[source[1]])) + 1
+        if not allow_int_digits(digits):
+            return error(f"integer literal too long ({digits} digits; symbio reads up to {MAX_INT_DIGITS})")
+        value = int(source, 10) if kind == "int" else int(source[2:], _BASES[source[1]])
         return (NUM, value, pos, end, line, col, layout, False)
     if kind == "float":
         value = float(source)

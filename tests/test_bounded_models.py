@@ -1,0 +1,152 @@
+"""Bounded on any input (issue 14): what used to be a silent wrong answer is the same
+model from both grounders, a warning at its line, or an error at its source."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import pytest
+
+from symbio.compiler import DdcOptions, compile_file
+from symbio.compiler.ir.json_form import dumps
+from symbio.errors import GroundingError, ModelError, ParseError
+
+OBS = "pos: a\n"
+WORLD = """\
+region(a).
+pos:t+1 ~ val(R) := observation(pos) ~= R.
+pos:t+1 ~ val(R) := pos:t ~= R, action(wait).
+adm(action(wait)):t := true.
+"""
+
+
+def write(tmp_path, name: str, text: str) -> str:
+    path = tmp_path / name
+    path.write_text(text)
+    return str(path)
+
+
+def compile_ddc(tmp_path, domain: str, observations: str = OBS, **options):
+    dom = write(tmp_path, "d.pl", domain)
+    obs = write(tmp_path, "obs.txt", observations)
+    return compile_file(dom, None, DdcOptions(observations=obs, **options))
+
+
+def both_grounders(tmp_path, domain: str, observations: str = OBS):
+    asp = compile_ddc(tmp_path, domain, observations, grounder="asp")
+    py = compile_ddc(tmp_path, domain, observations, grounder="python")
+    return asp, py
+
+
+def reward_values(compiled) -> list:
+    return [t.value.value for t in compiled.model.reward.terms]
+
+
+# --- 1. integers beyond clingo's 32 bits ----------------------------------------------------
+
+
+@pytest.mark.parametrize("body", [
+    "X is 2147483647 + 1",          # a constant sum past 2**31 - 1
+    "X is 2 ** 31",
+    "n(N), X is N + 1",             # a fact at the limit, plus one
+    "n(N), X is N * 2 - 2147483646",
+    "m(M), X is -M",                # -(-2**31 + ...) computed from a fact
+])
+def test_arithmetic_past_32_bits_is_the_same_model_from_both_grounders(tmp_path, body):
+    domain = WORLD + "n(2147483647).\nm(-2147483648).\n" + f"big(X) :- {body}.\n" + \
+        "reward:t ~ val(X) := big(X).\n"
+    asp, py = both_grounders(tmp_path, domain)
+    assert dumps(asp.model) == dumps(py.model)
+    assert reward_values(asp) == [2147483648.0]
+
+
+def test_arithmetic_past_32_bits_in_a_timed_body_grounds_in_python_with_a_note(tmp_path):
+    # the counter doubles; clingo would wrap 2**30 * 2 to -2**31
+    domain = """\
+cnt:t+1 ~ val(N) := observation(cnt) ~= N.
+cnt:t+1 ~ val(M) := cnt:t ~= N, action(wait), N < 2000000000, M is N * 2.
+cnt:t+1 ~ val(N) := cnt:t ~= N, action(wait).
+adm(action(wait)):t := true.
+reward:t ~ val(N) := cnt:t ~= N.
+"""
+    asp, py = both_grounders(tmp_path, domain, "cnt: 1\n")
+    assert dumps(asp.model) == dumps(py.model)
+    assert 2**31 in asp.model.state_vars[0].domain
+    assert -(2**31) not in asp.model.state_vars[0].domain
+    notes = [n for n in asp.notes if "32 bits" in n]
+    assert len(notes) == 1 and "d.pl:2:" in notes[0] and "grounded in Python" in notes[0]
+
+
+def test_arithmetic_within_32_bits_stays_in_clingo(tmp_path):
+    domain = WORLD + "n(5). n(7).\nbig(X) :- n(N), X is N * 1000 + 2147483.\n" + \
+        "reward:t ~ val(X) := big(X).\n"
+    asp, py = both_grounders(tmp_path, domain)
+    assert dumps(asp.model) == dumps(py.model)
+    assert not [n for n in asp.notes if "32 bits" in n]
+
+
+@pytest.mark.parametrize("arith", ["X is V + 1", "X is V * 2", "V < 3", "X is abs(V)"])
+def test_arithmetic_on_a_big_integer_is_exact(tmp_path, arith):
+    # clingo holds -5000000000 as a term, not a number: its arithmetic on it fails silently
+    # and its comparison orders it after every number
+    head = "X" if "X" in arith else "V"
+    domain = WORLD + "v(-5000000000). v(2).\n" + f"r({head}) :- v(V), {arith}.\n" + \
+        f"reward:t ~ val({head}) := r({head}).\n"
+    asp, py = both_grounders(tmp_path, domain)
+    assert dumps(asp.model) == dumps(py.model)
+    assert len(reward_values(asp)) == 2
+
+
+def test_a_predicate_encoded_for_one_that_falls_back_to_python_keeps_its_rules(tmp_path):
+    # r/1 was encoded while p/1 was, and lost its rules when p/1 fell back to Python facts
+    domain = """\
+q(1). q(2).
+r(X) :- q(X).
+p(X) :- r(X), findall(Y, q(Y), L), length(L, 2).
+cnt:t+1 ~ val(N) := observation(cnt) ~= N.
+cnt:t+1 ~ val(N) := p(N), action(wait).
+cnt:t+1 ~ val(N) := r(N), action(go).
+adm(action(wait)):t := true.
+adm(action(go)):t := true.
+reward:t ~ val(1) := true.
+"""
+    asp, py = both_grounders(tmp_path, domain, "cnt: 1\n")
+    assert dumps(asp.model) == dumps(py.model)
+
+
+def test_a_5000_digit_integer_is_read_and_refused_where_a_float_is_needed(tmp_path):
+    big = "1" * 5000
+    with pytest.raises(GroundingError) as err:
+        compile_ddc(tmp_path, WORLD + f"reward:t ~ val({big}) := true.\n")
+    assert (err.value.location.line, "5000 digits") == (5, "5000 digits") and "float" in err.value.message
+    # as an observed value: a big integer, compared exactly, then refused as a number
+    domain = WORLD.replace("region(a).\n", "") + "reward:t ~ val(1) := true.\n"
+    for name, text in (("lines", f"pos: {big}\n"), ("json", json.dumps({"pos": "x"}).replace('"x"', big))):
+        with pytest.raises(ModelError) as err:
+            compile_ddc(tmp_path, domain, text)
+        assert "5000 digits" in err.value.message and err.value.location.line == 1, name
+
+
+def test_a_5000_digit_integer_compares_exactly(tmp_path):
+    big = int("7" * 5000)
+    domain = WORLD + f"reward:t ~ val(1) := X is {big} - {big - 1}, X =:= 1.\n"
+    asp, py = both_grounders(tmp_path, domain)
+    assert dumps(asp.model) == dumps(py.model) and reward_values(asp) == [1.0]
+
+
+def test_integers_past_the_reading_limit_are_a_parse_error_at_the_number(tmp_path):
+    huge = "3" * 20000
+    with pytest.raises(ParseError) as err:
+        compile_ddc(tmp_path, WORLD + f"reward:t ~ val({huge}) := true.\n")
+    assert err.value.location.line == 5 and "too long" in err.value.message
+    with pytest.raises(ParseError) as err:
+        compile_ddc(tmp_path, WORLD + "reward:t ~ val(1) := true.\n", '{"pos": ' + huge + "}")
+    assert err.value.location.col == 9 and "20000 digits" in err.value.message
+
+
+@pytest.mark.parametrize("number", ["NaN", "Infinity", "-Infinity", "1e999"])
+def test_non_finite_json_numbers_are_a_parse_error(tmp_path, number):
+    with pytest.raises(ParseError) as err:
+        compile_ddc(tmp_path, WORLD + "reward:t ~ val(1) := true.\n", '{"pos": ' + number + "}")
+    assert err.value.location.col == 9
