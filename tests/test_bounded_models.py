@@ -150,3 +150,34 @@ def test_non_finite_json_numbers_are_a_parse_error(tmp_path, number):
     with pytest.raises(ParseError) as err:
         compile_ddc(tmp_path, WORLD + "reward:t ~ val(1) := true.\n", '{"pos": ' + number + "}")
     assert err.value.location.col == 9
+
+
+# --- 4. rewards that are not finite --------------------------------------------------------
+
+
+@pytest.mark.parametrize("reward, message", [
+    ("R is inf", "not a finite number"),
+    ("R is -inf", "not a finite number"),
+    ("R is nan", "not a finite number"),
+    ("R = 1.0e308", "too large"),
+    ("R = 1.0e300", "too large"),   # 1e300 x 10 steps
+])
+def test_a_non_finite_or_overflowing_reward_is_a_model_error_at_its_clause(tmp_path, reward, message):
+    with pytest.raises(ModelError) as err:
+        compile_ddc(tmp_path, WORLD + f"reward:t ~ val(R) := {reward}.\n")
+    assert err.value.location.line == 5 and message in err.value.message
+
+
+def test_a_large_finite_reward_within_the_bound_compiles(tmp_path):
+    compiled = compile_ddc(tmp_path, WORLD + "reward:t ~ val(1.0e290) := true.\n")
+    assert reward_values(compiled) == [1e290]
+
+
+def test_a_non_finite_reward_through_the_cli_json_is_a_model_error(tmp_path, runner):
+    from symbio.cli import cli
+
+    dom = write(tmp_path, "d.pl", WORLD + "reward:t ~ val(R) := R is inf.\n")
+    obs = write(tmp_path, "obs.txt", OBS)
+    res = runner.invoke(cli, ["solve", dom, "--observations", obs, "--json"])
+    assert res.exit_code == ModelError.exit_code
+    assert f"{dom}:5:1: model error" in res.stderr and "Traceback" not in res.stderr

@@ -2,8 +2,11 @@
 
 Checks that distributions sum to one (within 1e-9), that every referenced
 variable and value exists and is read in a layer where it is known, that the
-initial state is complete. What needs expressions evaluated (terms used as
-numbers, an applicable action in the initial state) is checked by
+initial state is complete, that numbers are finite floats (a reward of
+``inf``, or one so large that the value of the horizon overflows, is refused
+where it is written: value iteration would print ``inf``). What needs
+expressions evaluated (terms used as numbers, an applicable action in the
+initial state) is checked by
 :mod:`symbio.compiler.mdp.check`, which ``compile_file`` runs after this.
 Raises :class:`~symbio.errors.ModelError` at the offending entry's source.
 """
@@ -18,6 +21,7 @@ from .model import UNDEF, Categorical, DefaultKind, Model, RewardMode, Variable,
 from .values import format_value, is_numeric
 
 PROB_TOLERANCE = 1e-9
+VALUE_LIMIT = 1e300   # |reward| x steps: value iteration's sums stay finite below it
 
 
 def _as_float(v) -> float | None:
@@ -56,6 +60,8 @@ class _Validator:
             self.fail(f"the discount must be in (0, 1] (got {m.discount})")
         if m.horizon is not None and (not isinstance(m.horizon, int) or m.horizon < 1):
             self.fail(f"the horizon must be a positive integer (got {m.horizon!r})")
+        if m.max_value is not None and _as_float(m.max_value) is None:
+            self.fail(f"the value bound maxV must be a finite number (got {_shown(m.max_value)})")
         for kind, vars_ in (("state", m.state_vars), ("intermediate", m.interm_vars), ("action", m.action_vars)):
             seen = set()
             for v in vars_:
@@ -84,10 +90,37 @@ class _Validator:
                 self.check_expr(t.value, layers, ctx, t.source)
                 if isinstance(t.value, Const) and not is_numeric(t.value.value):
                     self.fail(f"{ctx} has the non-numeric value {format_value(t.value.value)}", t.source)
+            self.check_reward_size(reward, what)
         self.check_expr(m.terminal, {Layer.CUR}, "the terminal condition", None)
         self.check_initial()
 
     # --- pieces ------------------------------------------------------------
+
+    def steps(self) -> float | None:
+        """How many rewards a value sums at most (the horizon, else 1 / (1 - discount))."""
+        m = self.m
+        if m.horizon is not None:
+            return float(m.horizon)
+        return 1.0 / (1.0 - m.discount) if m.discount < 1 else None
+
+    def check_reward_size(self, reward, what: str):
+        """Finite rewards whose sum over the horizon stays finite too."""
+        total = 0.0
+        for t in reward.terms:
+            for node in walk(t.value):
+                if isinstance(node, Const) and is_numeric(node.value) and not isinstance(node.value, bool):
+                    if _as_float(node.value) is None:
+                        self.fail(f"the {what} {_shown(node.value)} is not a finite number", t.source)
+            if isinstance(t.value, Const) and is_numeric(t.value.value):
+                size = abs(float(t.value.value))
+                total = total + size if reward.mode is RewardMode.ADDITIVE else max(total, size)
+                steps = self.steps()
+                if steps is not None and total * steps > VALUE_LIMIT:
+                    self.fail(
+                        f"the {what} {_shown(t.value.value)} is too large: over {steps:g} steps the value"
+                        f" would overflow (|reward| x steps must stay below {VALUE_LIMIT:g})",
+                        t.source,
+                    )
 
     def check_variable(self, v: Variable, kind: str):
         if not v.domain:
@@ -148,8 +181,8 @@ class _Validator:
             self.check_expr(o.value, layers, ctx, source, **order)
             if isinstance(o.prob, Const):
                 p = o.prob.value
-                if not is_numeric(p) or not math.isfinite(float(p)) or p < 0:
-                    self.fail(f"{ctx} has the probability {format_value(p)}, which is not a number >= 0", source)
+                if not is_numeric(p) or _as_float(p) is None or p < 0:
+                    self.fail(f"{ctx} has the probability {_shown(p)}, which is not a finite number >= 0", source)
                 total += float(p)
             else:
                 constant = False
@@ -199,6 +232,8 @@ class _Validator:
         if abs(total - 1.0) > PROB_TOLERANCE or any(not (i.prob > 0) for i in m.initial):
             self.fail(f"the initial-state probabilities must be positive and sum to 1 (they sum to {total!r})")
         for init in m.initial:
+            if _as_float(init.prob) is None:
+                self.fail(f"an initial-state probability is {_shown(init.prob)}, not a finite number")
             if len(init.values) != len(m.state_vars):
                 self.fail(f"an initial state has {len(init.values)} values for {len(m.state_vars)} state variables")
             for var, cpd, v in zip(m.state_vars, m.next_cpds, init.values):
