@@ -181,3 +181,41 @@ def test_a_non_finite_reward_through_the_cli_json_is_a_model_error(tmp_path, run
     res = runner.invoke(cli, ["solve", dom, "--observations", obs, "--json"])
     assert res.exit_code == ModelError.exit_code
     assert f"{dom}:5:1: model error" in res.stderr and "Traceback" not in res.stderr
+
+
+# --- 2. probabilities that do not sum to one -----------------------------------------------
+
+
+def test_probabilities_that_do_not_sum_to_one_are_renormalised_with_a_warning_at_the_clause(tmp_path):
+    compiled = compile_ddc(tmp_path, WORLD.replace("region(a).\n", "region(a). region(b). region(c).\n")
+                           + "pos:t+1 ~ finite([0.9:a, 0.05:b, 1.7:c]) := action(go).\n"
+                           + "adm(action(go)):t := true.\nreward:t ~ val(1) := true.\n")
+    (warning,) = compiled.warnings
+    assert warning.startswith(f"{tmp_path}/d.pl:5:1: ") and "sum to 2.65" in warning and "renormalised" in warning
+    (rule,) = [r for cpd in compiled.model.next_cpds for r in cpd.rules if r.source.line == 5]
+    assert [round(o.prob.value, 6) for o in rule.dist.outcomes] == [round(w / 2.65, 6) for w in (0.9, 0.05, 1.7)]
+
+
+def test_computed_probabilities_are_checked_per_instance(tmp_path):
+    compiled = compile_ddc(tmp_path, WORLD + "p(0.6).\n"
+                           + "pos:t+1 ~ finite([P:a, P:b]) := action(go), p(P).\n"
+                           + "adm(action(go)):t := true.\nreward:t ~ val(1) := true.\n")
+    (warning,) = compiled.warnings
+    assert ":6:1: " in warning and "sum to 1.2" in warning
+
+
+@pytest.mark.parametrize("weights", ["[9:a, 1:b]", "[1:a]", "[0.25:a, 0.75:b]", "[0.1:a, 0.2:b, 0.7:a]"])
+def test_integer_weights_and_probabilities_summing_to_one_give_no_warning(tmp_path, weights):
+    compiled = compile_ddc(tmp_path, WORLD.replace("region(a).\n", "region(a). region(b).\n")
+                           + f"pos:t+1 ~ finite({weights}) := action(go).\n"
+                           + "adm(action(go)):t := true.\nreward:t ~ val(1) := true.\n")
+    assert compiled.warnings == ()
+
+
+@pytest.mark.parametrize("weight, message", [("-0.1", "not a number >= 0"), ("W", "not a number"),
+                                             ("inf", "not a finite number"), ("1" * 400, "not a finite number")])
+def test_a_negative_or_non_finite_weight_is_an_error_at_the_clause(tmp_path, weight, message):
+    with pytest.raises(GroundingError) as err:
+        compile_ddc(tmp_path, WORLD + f"pos:t+1 ~ finite([{weight}:a, 0.5:a]) := action(go).\n"
+                    + "adm(action(go)):t := true.\nreward:t ~ val(1) := true.\n")
+    assert err.value.location.line == 5 and message in err.value.message

@@ -8,6 +8,8 @@ model, and say so naming the clause.
 
 from __future__ import annotations
 
+import math
+
 from ...errors import GroundingError
 from .prolog.builtins import evaluate
 from .prolog.bridge import to_value
@@ -52,7 +54,13 @@ def distribution(dist: Term, rule) -> list[tuple[float, Value]]:
                 raise GroundingError(f"the weight {to_text(item.args[0])} is not a number ({exc.message})", loc) from None
             if isinstance(w, bool) or not isinstance(w, (int, float)) or w < 0 or w != w:
                 raise GroundingError(f"the weight {to_text(item.args[0])} is not a number >= 0", loc)
-            pairs.append((float(w), _value(item.args[1], rule)))
+            try:
+                w = float(w)
+            except OverflowError:
+                w = math.inf
+            if w == math.inf:
+                raise GroundingError(f"the weight {_short(item.args[0])} is not a finite number", loc)
+            pairs.append((w, _value(item.args[1], rule)))
         return _normalise(pairs, rule)
     if isinstance(dist, Struct) and dist.functor in ("bool", "bernoulli") and len(dist.args) == 1:
         p = evaluate(dist.args[0], env)
@@ -70,6 +78,45 @@ def distribution(dist: Term, rule) -> list[tuple[float, Value]]:
     raise GroundingError(f"unknown distribution {shown} (expected val/1, finite/1, uniform/1 or bool/1)", loc)
 
 
+def unnormalised_sum(dist: Term) -> float | None:
+    """The sum of a ground ``finite/1``'s weights when they read as probabilities that
+    do not sum to one (some weight is a float, the sum is off by more than 1e-9), else None.
+
+    Integer weights (``finite([9:none, 1:robert])``) are weights, normalised
+    silently as DDC means them; a float among them says the author meant
+    probabilities, so a sum other than one is likely a slip.
+    """
+    if not (isinstance(dist, Struct) and dist.functor == "finite" and len(dist.args) == 1):
+        return None
+    env = Env()
+    items = proper_list(dist.args[0], env.deref)
+    if not items:
+        return None
+    total, floats = 0.0, False
+    for item in items:
+        if not (isinstance(item, Struct) and item.functor == ":" and len(item.args) == 2):
+            return None
+        try:
+            w = evaluate(item.args[0], env)
+        except GroundingError:
+            return None
+        if isinstance(w, bool) or not isinstance(w, (int, float)):
+            return None
+        floats = floats or isinstance(w, float)
+        try:
+            total += float(w)
+        except OverflowError:
+            return None
+    if floats and math.isfinite(total) and total > 0 and abs(total - 1.0) > 1e-9:
+        return total
+    return None
+
+
+def _short(t: Term) -> str:
+    text = to_text(t)
+    return text if len(text) <= 40 else f"{text[:12]}...({len(text)} characters)"
+
+
 def _value(t: Term, rule) -> Value:
     if not is_ground(t, Env()):
         raise GroundingError(
@@ -80,6 +127,10 @@ def _value(t: Term, rule) -> Value:
 
 def _normalise(pairs, rule):
     total = sum(w for w, _ in pairs)
+    if total == math.inf:   # finite weights whose sum is not: scale them down first
+        top = max(w for w, _ in pairs)
+        pairs = [(w / top, v) for w, v in pairs]
+        total = sum(w for w, _ in pairs)
     if total <= 0:
         raise GroundingError("the weights of the distribution sum to zero", rule.loc)
     merged: dict = {}

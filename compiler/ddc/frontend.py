@@ -53,7 +53,7 @@ from .rules import (
     literals,
     shift_body,
 )
-from .prolog.terms import Atom, Number, Struct, Term, Var, indicator, to_text
+from .prolog.terms import Atom, Number, Struct, Term, Var, indicator, list_items, to_text
 from .root import observation_hint
 from ..ir.values import Compound, format_value
 from ..timers import phase
@@ -108,10 +108,43 @@ def compile_ddc(path: str, options: DdcOptions, timings: dict) -> tuple:
             " (no observation, prior or reachable rule sets it); the rules reading it never apply"
             + observation_hint(spec.rules, var)
         )
+    warnings.extend(unnormalised_warnings(spec.rules, grounding))
     with phase(timings, "lower"):
         model = lower(spec, grounding, observations, options)
     warnings.extend(unknown_observed_values(program, observations))
     return model, notes, warnings
+
+
+def unnormalised_warnings(rules, grounding) -> list[str]:
+    """A warning per clause whose ``finite/1`` probabilities do not sum to one.
+
+    The weights are renormalised (DDC's meaning), but probabilities written as
+    ``[0.9:a, 0.05:b, 1.7:c]`` are more likely a slip than weights. A clause
+    with its weights written out is checked once, one that computes them, per
+    ground instance.
+    """
+    from .dist import unnormalised_sum
+    from .prolog.engine import Env, is_ground
+
+    out, seen = [], set()
+    for rid, insts in sorted(grounding.instances.items()):
+        rule = rules[rid]
+        if rule.kind not in (NEXT, STEP, PRIOR) or rule.clause in seen:
+            continue
+        if not (isinstance(rule.dist, Struct) and rule.dist.functor == "finite"):
+            continue
+        items, _ = list_items(rule.dist.args[0]) if len(rule.dist.args) == 1 else ([], None)
+        written = items and all(isinstance(i, Struct) and i.functor == ":" and len(i.args) == 2
+                                and is_ground(i.args[0], Env()) for i in items)
+        dists = [rule.dist] if written else (inst.resolve(rule.dist) for inst in insts)
+        for dist in dists:
+            total = unnormalised_sum(dist)
+            if total is not None:
+                seen.add(rule.clause)
+                out.append(f"{rule.loc}: the probabilities of this finite/1 sum to {total:.6g}, not 1;"
+                           " they are renormalised")
+                break
+    return out
 
 
 def unknown_observed_values(program, observations) -> list[str]:
