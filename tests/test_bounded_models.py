@@ -219,3 +219,45 @@ def test_a_negative_or_non_finite_weight_is_an_error_at_the_clause(tmp_path, wei
         compile_ddc(tmp_path, WORLD + f"pos:t+1 ~ finite([{weight}:a, 0.5:a]) := action(go).\n"
                     + "adm(action(go)):t := true.\nreward:t ~ val(1) := true.\n")
     assert err.value.location.line == 5 and message in err.value.message
+
+
+# --- 3. HYPE's own settings out of range -------------------------------------------------------
+
+
+def hype_settings(discount: str = "0.9", horizon: str = "10") -> str:
+    """A par/4 clause as HYPE's domains write it: the horizon on line 7, the discount on line 9."""
+    args = ["10", "best", "propfalse", "0.1", "0.1", "100"] + ["x"] * 12
+    return (WORLD + "reward:t ~ val(1) := true.\n"
+            + "par(d, N, UsedD, End) :-\n"
+            + f"    N = 100, UsedD = {horizon},\n"
+            + "    End = 100,\n"
+            + f"    setparam({', '.join(args[:6])},\n"
+            + f"        {discount},\n"
+            + f"        {', '.join(args[6:])}).\n")
+
+
+def test_hype_settings_in_range_are_used(tmp_path):
+    model = compile_ddc(tmp_path, hype_settings("0.5", "4")).model
+    assert (model.discount, model.horizon) == (0.5, 4)
+
+
+@pytest.mark.parametrize("discount", ["1.5", "0", "-0.1", "0.0", "inf", "1" * 400, "high"])
+def test_a_hype_discount_out_of_range_is_an_error_at_the_setparam_value(tmp_path, discount):
+    with pytest.raises(GroundingError) as err:
+        compile_ddc(tmp_path, hype_settings(discount=discount))
+    loc = err.value.location
+    assert (loc.line, loc.col) == (10, 9) and loc.file.endswith("d.pl")
+    assert "discount" in err.value.message and "(0, 1]" in err.value.message
+
+
+@pytest.mark.parametrize("horizon", ["2.5", "0", "-3", "ten"])
+def test_a_hype_horizon_that_is_not_a_positive_integer_is_an_error_at_used_d(tmp_path, horizon):
+    with pytest.raises(GroundingError) as err:
+        compile_ddc(tmp_path, hype_settings(horizon=horizon))
+    assert err.value.location.line == 7 and "positive integer" in err.value.message
+
+
+def test_a_static_max_value_that_is_not_finite_is_an_error_at_it(tmp_path):
+    with pytest.raises(GroundingError) as err:
+        compile_ddc(tmp_path, WORLD + "reward:t ~ val(1) := true.\nmaxV(" + "9" * 400 + ").\n")
+    assert err.value.location.line == 6 and "maxV" in err.value.message

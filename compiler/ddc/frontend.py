@@ -17,6 +17,7 @@ step t.
 
 from __future__ import annotations
 
+import math
 import os
 
 from ...errors import GroundingError
@@ -409,7 +410,13 @@ def _timed(t: Term) -> bool:
 
 
 def _hype_settings(program, notes: list[str]) -> tuple[float, int, float | None]:
-    """Discount, horizon and the static maxV from HYPE's own settings, when the domain has them."""
+    """Discount, horizon and the static maxV from HYPE's own settings, when the domain has them.
+
+    A setting symbio cannot use (a discount outside (0, 1], a horizon that is
+    not a positive integer, a maxV that is not a finite number) is an error at
+    the value: HYPE's planner would misbehave on it, and symbio used to fall back
+    to its defaults without a word.
+    """
     discount, horizon, static_max_value = DEFAULT_DISCOUNT, DEFAULT_HORIZON, None
     for clause in program.clauses:
         if not isinstance(clause, StaticClause):
@@ -420,16 +427,36 @@ def _hype_settings(program, notes: list[str]) -> tuple[float, int, float | None]
             if isinstance(t, Struct):
                 if t.functor == "setparam" and len(t.args) == 19:
                     d = t.args[6]
-                    if isinstance(d, Number) and 0 < d.value <= 1:
-                        discount = float(d.value)
+                    if not isinstance(d, Var):
+                        discount = _setting(d, clause, "the discount of HYPE's setparam/19",
+                                            lambda x: 0 < x <= 1, "a number in (0, 1]")
                         notes.append(f"{clause.loc}: discount {d.value} from HYPE's setparam/19")
                 elif t.functor == "=" and len(t.args) == 2 and isinstance(t.args[0], Var) \
-                        and t.args[0].name == "UsedD" and isinstance(t.args[1], Number):
-                    horizon = int(t.args[1].value)
+                        and t.args[0].name == "UsedD" and not isinstance(t.args[1], Var):
+                    h = _setting(t.args[1], clause, "the horizon UsedD of HYPE's par/4",
+                                 lambda x: x >= 1 and float(x).is_integer(), "a positive integer")
+                    horizon = int(h)
                     notes.append(f"{clause.loc}: horizon {t.args[1].value} from HYPE's par/4 (UsedD)")
                 stack.extend(t.args)
         if isinstance(clause.head, Struct) and clause.head.functor == "maxV" and clause.body == Atom("true"):
             v = clause.head.args[-1]
             if isinstance(v, Number) and static_max_value is None:
-                static_max_value = float(v.value)
+                static_max_value = _setting(v, clause, "the value bound maxV", lambda x: True, "a finite number")
     return discount, horizon, static_max_value
+
+
+def _setting(t: Term, clause, what: str, ok, expected: str) -> float:
+    """The number ``t`` of a HYPE setting as a float, or an error at it unless ``ok``."""
+    from .prolog.terms import location
+
+    value = t.value if isinstance(t, Number) else None
+    try:
+        number = float(value) if value is not None else None
+    except OverflowError:
+        number = None
+    if number is None or not math.isfinite(number) or not ok(value):
+        shown = to_text(t)
+        shown = shown if len(shown) <= 40 else f"{shown[:12]}...({len(shown)} characters)"
+        where = location(t)
+        raise GroundingError(f"{what} must be {expected} (got {shown})", where if where.line else clause.loc)
+    return number
