@@ -261,3 +261,87 @@ def test_a_static_max_value_that_is_not_finite_is_an_error_at_it(tmp_path):
     with pytest.raises(GroundingError) as err:
         compile_ddc(tmp_path, WORLD + "reward:t ~ val(1) := true.\nmaxV(" + "9" * 400 + ").\n")
     assert err.value.location.line == 6 and "maxV" in err.value.message
+
+
+# --- 5. RDDL: a user's mistake is a located error -------------------------------------------
+
+from test_rddl_reader import DOMAIN as RDDL_DOMAIN, INSTANCE as RDDL_INSTANCE  # noqa: E402
+
+COUNTER = """\
+domain cnt_mdp {
+    requirements = { reward-deterministic };
+    pvariables {
+        cnt : { state-fluent, int, default = 1 };
+        go : { action-fluent, bool, default = false };
+    };
+    cpfs {
+        cnt' = cnt * 2;
+    };
+    reward = cnt;
+}
+"""
+COUNTER_INSTANCE = """\
+non-fluents nf_cnt { domain = cnt_mdp; }
+instance cnt_1 { domain = cnt_mdp; non-fluents = nf_cnt; max-nondef-actions = 1; horizon = 20; discount = 1.0; }
+"""
+
+
+def compile_rddl(tmp_path, domain: str = RDDL_DOMAIN, instance: str = RDDL_INSTANCE):
+    return compile_file(write(tmp_path, "d.rddl", domain), write(tmp_path, "i.rddl", instance))
+
+
+def line_of(text: str, needle: str) -> int:
+    return next(n for n, line in enumerate(text.splitlines(), 1) if needle in line)
+
+
+def test_an_rddl_domain_without_a_reward_is_a_parse_error_at_the_domain(tmp_path):
+    domain = RDDL_DOMAIN.replace("    reward = sum_{?l : light} on(?l);\n", "")
+    assert domain != RDDL_DOMAIN
+    with pytest.raises(ParseError) as err:
+        compile_rddl(tmp_path, domain)
+    assert err.value.location.line == 1 and "no reward section" in err.value.message
+
+
+def test_an_int_fluent_that_keeps_doubling_is_a_grounding_error_at_its_cpf(tmp_path):
+    with pytest.raises(GroundingError) as err:
+        compile_rddl(tmp_path, COUNTER, COUNTER_INSTANCE)
+    assert err.value.location.line == line_of(COUNTER, "cnt' =") and "cnt" in err.value.message
+    assert "2**53" in err.value.message
+
+
+@pytest.mark.parametrize("digits", [400, 5000, 20000])
+def test_a_huge_rddl_number_is_a_parse_error_at_it(tmp_path, digits):
+    domain = RDDL_DOMAIN.replace("default = 0.2", "default = 1" + "0" * (digits - 1))
+    with pytest.raises(ParseError) as err:
+        compile_rddl(tmp_path, domain)
+    line = line_of(domain, "P-FAIL :")
+    assert (err.value.location.line, err.value.location.col) == (line, domain.splitlines()[line - 1].index("100") + 1)
+    assert f"{digits} digits" in err.value.message
+
+
+def test_a_long_number_within_the_float_range_still_reads(tmp_path):
+    domain = RDDL_DOMAIN.replace("default = 0.2", "default = 0." + "2" * 400)
+    assert compile_rddl(tmp_path, domain).model is not None
+
+
+@pytest.mark.parametrize("setting, value, message", [
+    ("discount = 1.0", "discount = 1.9", "discount of instance toggle_1 must be in (0, 1] (got 1.9)"),
+    ("discount = 1.0", "discount = 0.0", "must be in (0, 1]"),
+    ("horizon = 3", "horizon = 0", "horizon of instance toggle_1 must be a positive integer"),
+])
+def test_an_rddl_setting_out_of_range_is_an_error_at_its_line(tmp_path, setting, value, message):
+    instance = RDDL_INSTANCE.replace(setting, value)
+    with pytest.raises(ParseError) as err:
+        compile_rddl(tmp_path, instance=instance)
+    assert err.value.location.file.endswith("i.rddl")
+    assert err.value.location.line == line_of(instance, value) and message in err.value.message
+
+
+def test_no_joint_action_satisfying_the_preconditions_is_an_error_at_the_instance(tmp_path):
+    domain = RDDL_DOMAIN.replace("    reward = sum", "    action-preconditions { forall_{?l : light} flip(?l); };\n"
+                                 "    reward = sum")
+    with pytest.raises(GroundingError) as err:
+        compile_rddl(tmp_path, domain)
+    assert err.value.location.file.endswith("i.rddl")
+    assert err.value.location.line == line_of(RDDL_INSTANCE, "instance toggle_1")
+    assert "no joint action" in err.value.message and "max-nondef-actions 1" in err.value.message

@@ -47,7 +47,7 @@ def action_space(instance: A.InstanceAST, u: Universe, domains: Domains, order: 
         return domains.interm[ref.index]
 
     enumerator = JointActions(avars, list(domains.preconditions), instance.max_nondef_actions, max_joint_actions,
-                              state_bounds_for(domain_of), f"instance {instance.name}")
+                              state_bounds_for(domain_of), f"instance {instance.name}", instance.location)
     joint = tuple(dataclasses.replace(a, precondition=order.renumber(a.precondition), source=instance.location)
                   for a in enumerator.enumerate())
     return Actions(tuple(avars), joint)

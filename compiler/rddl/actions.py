@@ -178,8 +178,10 @@ class JointActions:
     """Enumerates the joint actions of a grounded domain (see the module docstring)."""
 
     def __init__(self, avars: list[ActionVar], constraints: list[tuple[Expr, Location | None]],
-                 max_nondef: int | None, limit: int, state_bounds, where: str):
+                 max_nondef: int | None, limit: int, state_bounds, where: str, location: Location | None = None):
         self.avars = avars
+        self.location = location  # the instance's, for what no single constraint is to blame
+        self.nondef_bound = "" if max_nondef is None else f" (with max-nondef-actions {max_nondef})"
         self.max_nondef = len(avars) if max_nondef is None else max_nondef
         self.limit = limit
         self.state_bounds = state_bounds
@@ -337,7 +339,8 @@ class JointActions:
                     del as_dict[i]
             stack.extend(reversed(children))  # depth first, in fluent order
         if not actions:
-            raise GroundingError(f"no joint action of {self.where} satisfies the action preconditions")
+            raise GroundingError(f"no joint action of {self.where} satisfies the action preconditions"
+                                 f"{self.nondef_bound}", self.location)
         return actions
 
     def _action(self, assignment: dict[int, int], chosen: tuple) -> Action | None:

@@ -35,6 +35,7 @@ from .ground import PRIMITIVE, GroundFluent, Universe
 from .grounded import Grounded
 
 _ENUMERATION_LIMIT = 20_000
+EXACT_INT = 2**53   # the model computes with floats: integers up to this stay exact
 
 
 def _value_key(ref: Ref) -> tuple:
@@ -90,7 +91,7 @@ class IntDomains:
         return out
 
     def _refuse(self, key):
-        name, location = self.names[key]
+        name, location, _ = self.names[key]
         start = ", ".join(str(v) for v in sorted(self.origin[key])) or "none"
         shown = sorted(self.values[key])
         raise GroundingError(
@@ -148,10 +149,21 @@ class IntDomains:
     def _integral(self, v, key) -> int:
         if isinstance(v, bool):
             return int(v)
-        if float(v).is_integer():
-            return int(v)
-        raise GroundingError(f"the integer fluent {self.names[key][0]} would take the non-integer value {v}",
-                             self.names[key][1])
+        if isinstance(v, float) and not v.is_integer():
+            raise GroundingError(f"the integer fluent {self.names[key][0]} would take the non-integer value {v}",
+                                 self.names[key][1])
+        if not -EXACT_INT <= v <= EXACT_INT:   # also inf, and an int that keeps doubling
+            name, _, location = self.names[key]   # at the cpf that computes it
+            raise GroundingError(
+                f"the integer fluent {name} would take the value {_short(v)}, beyond the integers symbio"
+                f" computes exactly (|x| <= 2**53); bound it in the domain (e.g. min[MAX, ...] or an if-guard)",
+                location)
+        return int(v)
+
+
+def _short(v) -> str:
+    text = str(v)
+    return text if len(text) <= 30 else f"{text[:12]}...({len(text)} digits)"
 
 
 def action_int_range(index: int, preconditions: list[Expr], name: str, location, max_values: int) -> tuple[int, ...]:
@@ -226,7 +238,7 @@ def find_domains(program: A.RDDLProgram, grounded: Grounded, cpfs: Cpfs, max_int
             got = table[i]
             rules[key] = got.rules if got else ()
             persist[key] = got is None
-            names[key] = (str(g), g.decl.location)
+            names[key] = (str(g), g.decl.location, got.location if got and got.location else g.decl.location)
             if layer is Layer.CUR:
                 initial_of[key] = initial[i]
     if rules:

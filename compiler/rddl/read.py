@@ -29,6 +29,7 @@ import types
 
 from ...errors import GroundingError, Location, ParseError, UsageError
 from . import ast as A
+from ..ir.values import MAX_INT_DIGITS, allow_int_digits
 
 # --- text -------------------------------------------------------------------------
 
@@ -220,14 +221,39 @@ def _location(path: str, text: str, failure: _SyntaxFailure) -> Location:
     return Location(path, line, col)
 
 
+_LONG_NUMBER = re.compile(r"(?<![\w.])0*(\d{300,})")   # the integer part of a number, near the float range
+
+
+def _check_numbers(path: str, text: str) -> None:
+    """Numbers the parsers can read and symbio can compute with: RDDL's are floats.
+
+    An integer part past the float range (or past the MAX_INT_DIGITS Python
+    is allowed to convert) is an error at the number; pyrddl would fail with
+    a ValueError or symbio with an OverflowError later.
+    """
+    for m in _LONG_NUMBER.finditer(text):
+        digits = m.group(1)
+        where = Location(path, *line_col(text, m.start()))
+        if not allow_int_digits(len(digits)):
+            raise ParseError(f"a number of {len(digits)} digits (symbio reads up to {MAX_INT_DIGITS})", where)
+        if int(digits) > sys.float_info.max:
+            raise ParseError(f"a number of {len(digits)} digits, beyond the float range RDDL computes in", where)
+
+
 def parse_file(path: str, text: str) -> tuple[dict, str]:
     """The parse tree's blocks of one file and the name of the parser that read it."""
+    _check_numbers(path, text)
     try:
         return pyrddl_parser().parse_blocks(text), "pyrddl"
     except _SyntaxFailure as first:
         pyrddl_failure = first
     except RecursionError:
         raise ParseError("the text nests too deeply to parse", Location(path)) from None
+    except KeyError as missing:   # pyrddl's Domain() takes these sections as given
+        if missing.args[0] not in ("pvariables", "cpfs", "reward"):
+            raise
+        where = _SourceIndex(path, text).keyword("domain") or Location(path)
+        raise ParseError(f"the domain has no {missing.args[0]} section", where) from None
     if gym_parser_available():
         try:
             return gym_parser().parse_blocks(text), "pyRDDLGym"
@@ -518,6 +544,14 @@ class _Adapter:
         elif horizon == "pos-inf":
             horizon = None
         max_nondef = attrs.get("max_nondef_actions", "pos-inf")
+        discount = _number(attrs.get("discount", 1.0))
+        if discount is None or not 0 < discount <= 1:
+            self.fail(f"the discount of instance {inst.name} must be in (0, 1] (got {attrs.get('discount')})",
+                      self.index.find(r"(?<![\w-])discount\s*=", "instance") or self.index.keyword("instance"))
+        if horizon is not None and (_number(horizon) is None or _number(horizon) < 1
+                                    or not _number(horizon).is_integer()):
+            self.fail(f"the horizon of instance {inst.name} must be a positive integer (got {horizon})",
+                      self.index.find(r"(?<![\w-])horizon\s*=", "instance") or self.index.keyword("instance"))
         return A.InstanceAST(
             name=inst.name,
             domain=attrs.get("domain"),
@@ -527,10 +561,19 @@ class _Adapter:
             init_state=self.inits(attrs.get("init_state", ()), "init-state"),
             max_nondef_actions=None if max_nondef == "pos-inf" else int(max_nondef),
             horizon=None if horizon is None else int(horizon),
-            discount=float(attrs.get("discount", 1.0)),
+            discount=float(discount),
             terminate_when=terminate_when,
             location=self.index.keyword("instance"),
         )
+
+
+def _number(x) -> float | None:
+    """A setting as a finite float, or None."""
+    try:
+        f = float(x)
+    except (TypeError, ValueError, OverflowError):
+        return None
+    return f if f == f and abs(f) != float("inf") else None
 
 
 # --- reading a domain and instance ---------------------------------------------------------
