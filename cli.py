@@ -17,10 +17,11 @@ import time
 
 import click
 
-from . import __version__
+from . import __version__, interrupts
 from .errors import SymbioError, UsageError
 
 EXIT_INTERNAL = 1
+EXIT_INTERRUPTED = 130  # 128 + SIGINT, what a shell reports for a process Ctrl-C ended
 
 
 def _fail(err: SymbioError):
@@ -29,17 +30,24 @@ def _fail(err: SymbioError):
 
 
 def handles_errors(fn):
-    """Turn a SymbioError into its message and exit code; no traceback."""
+    """Turn a SymbioError into its message and exit code; no traceback.
+
+    Ctrl-C is ``interrupted`` and exit 130 whenever it comes: while the
+    modules load and after the body, the handler of :func:`symbio.interrupts.guard`
+    ends the process at once; in the body a ``KeyboardInterrupt`` ends here
+    (see :func:`bounded` for the commands that also get a watchdog).
+    """
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
         try:
+            interrupts.unguard()
             return fn(*args, **kwargs)
         except SymbioError as err:
             _fail(err)
         except KeyboardInterrupt:
-            click.echo("interrupted", err=True)
-            sys.exit(130)
+            interrupts.report(b"interrupted\n", echo=lambda text: click.echo(text, err=True))
+            sys.exit(EXIT_INTERRUPTED)
         except (click.exceptions.Exit, click.ClickException, SystemExit):
             raise
         except Exception as exc:  # a bug in symbio, not the user's mistake
@@ -51,6 +59,25 @@ def handles_errors(fn):
                 err=True,
             )
             sys.exit(EXIT_INTERNAL)
+        finally:
+            interrupts.guard()  # the interpreter's shutdown: a Ctrl-C there exits 130 at once, no traceback
+
+    return wrapper
+
+
+def bounded(fn):
+    """A command's body under :class:`symbio.interrupts.bounded`: out within a second of Ctrl-C or SIGTERM.
+
+    SIGINT unwinds the body (``finally`` blocks run, ``write_atomic`` removes
+    its temporary file); a watchdog ends the process if the main thread is
+    stuck in C code; SIGTERM and SIGHUP remove the temporary files and end
+    it at once (exit 143, 129).
+    """
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        with interrupts.bounded():
+            return fn(*args, **kwargs)
 
     return wrapper
 
@@ -307,6 +334,7 @@ def _notes(compiled, verbose):
 @click.option("--explain", is_flag=True, help="List the generated frame axioms and what they cover.")
 @click.option("--check", is_flag=True, help="Validate only (the validator always runs; this skips enumeration).")
 @handles_errors
+@bounded
 def compile_cmd(model, instance, copts, declared, max_states, verbose, as_json, output,
                 timings, explain, check):
     """Compile MODEL (and an RDDL INSTANCE) to the grounded MDP; report its size."""
@@ -417,6 +445,7 @@ def solve_options(fn):
 @solve_options
 @click.option("--json", "as_json", is_flag=True, help="Print the decision as JSON.")
 @handles_errors
+@bounded
 def solve_cmd(model, instance, copts, declared, max_states, verbose, backend, horizon, discount, seed, as_json):
     """Choose the best action at MODEL's initial (observed) state.
 
@@ -479,6 +508,7 @@ def _print_decision(decision):
 @click.option("--seeds", type=int, default=20, show_default=True, help="HYPE runs, with seeds 0..K-1.")
 @click.option("--json", "as_json", is_flag=True, help="Print the comparison as JSON.")
 @handles_errors
+@bounded
 def compare_cmd(model, instance, copts, declared, max_states, verbose, horizon, discount, seeds, as_json):
     """Solve MODEL exactly (vi) and with HYPE over several seeds; compare per action."""
     from .backends import Problem, get_backend, settings_for
@@ -524,6 +554,7 @@ def compare_cmd(model, instance, copts, declared, max_states, verbose, horizon, 
 @click.option("--discount", type=float, default=None, help="Discount factor; default: the model's.")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
 @handles_errors
+@bounded
 def simulate_cmd(model, instance, copts, declared, max_states, verbose, policy, episodes, seed, horizon, discount,
                  as_json):
     """Simulate episodes of MODEL from its initial state; print the mean return and its standard error."""
@@ -650,8 +681,35 @@ def _print_run_summary(data: dict) -> None:
 
 
 def main(argv=None):
-    """Console-script entry point."""
-    cli.main(args=argv, prog_name="symbio")
+    """Console-script entry point.
+
+    In the ``symbio`` command the process ends by ``os._exit`` once the
+    output is flushed: the interpreter's teardown would put Python's default
+    handlers back, and a signal in its last milliseconds would kill the
+    process without its one line (and the teardown costs time, not data:
+    every file a command writes is closed by then).
+    """
+    try:
+        cli.main(args=argv, prog_name="symbio")  # standalone: it ends by sys.exit
+    except SystemExit as exc:
+        if not interrupts.started_as_command():
+            raise
+        _exit_now(exc.code)
+
+
+def _exit_now(code) -> None:
+    """``sys.exit(code)``'s exit status and stream flushing, without the interpreter's teardown."""
+    if code is None:
+        code = 0
+    elif not isinstance(code, int):
+        click.echo(str(code), err=True)
+        code = 1
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe (`symbio ... | head -1`): as Python itself exits
+            code = code or 120
+    os._exit(code)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -30,6 +30,8 @@ from ..ir.model import Model
 from ...errors import SolverError, UsageError
 from .sampler import FactoredSampler
 
+BATCH = 1 << 16  # episodes simulated together: a step's arrays stay small, a longer run goes batch by batch
+
 
 class Policy(Protocol):
     name: str
@@ -122,15 +124,33 @@ class Simulator:
         self.sampler = sampler or FactoredSampler(model)
 
     def run(self, policy: Policy, episodes: int, horizon: int, discount: float, rng: np.random.Generator,
-            initial: np.ndarray | None = None) -> Episodes:
+            initial: np.ndarray | None = None, batch: int = BATCH) -> Episodes:
+        """``episodes`` episodes (or one per row of ``initial``), ``batch`` rows at a time.
+
+        Batches bound the memory a step takes and give Ctrl-C a moment
+        between numpy calls; a run of at most ``batch`` episodes draws the
+        same random numbers as one batch of them all.
+        """
         if episodes < 1:
             raise UsageError(f"the number of episodes must be at least 1 (got {episodes})")
         if horizon < 1:
             raise UsageError(f"the horizon must be at least 1 (got {horizon})")
         t0 = time.perf_counter()
+        if initial is not None:
+            initial = np.array(initial, dtype=np.int64)
+        total = episodes if initial is None else initial.shape[0]
+        returns = np.zeros(total)
+        steps = 0
+        for lo in range(0, total, batch):
+            hi = min(total, lo + batch)
+            states = self.sampler.initial(hi - lo, rng) if initial is None else initial[lo:hi]
+            steps += self._batch(policy, states, returns[lo:hi], horizon, discount, rng)
+        return Episodes(returns, steps, time.perf_counter() - t0, horizon, discount, policy.name)
+
+    def _batch(self, policy: Policy, states: np.ndarray, returns: np.ndarray, horizon: int, discount: float,
+               rng: np.random.Generator) -> int:
+        """Run the episodes starting at the rows of ``states``, adding their returns into ``returns``."""
         sampler = self.sampler
-        states = sampler.initial(episodes, rng) if initial is None else np.array(initial, dtype=np.int64)
-        returns = np.zeros(states.shape[0])
         live = np.arange(states.shape[0])
         has_terminal = not _is_false(self.model.terminal)
         scale = 1.0
@@ -149,7 +169,7 @@ class Simulator:
             returns[live] += scale * rewards
             steps += live.size
             scale *= discount
-        return Episodes(returns, steps, time.perf_counter() - t0, horizon, discount, policy.name)
+        return steps
 
 
 def _is_false(e) -> bool:
