@@ -10,15 +10,14 @@ from __future__ import annotations
 import functools
 import json
 import os
-import stat
 import sys
-import tempfile
 import time
 
 import click
 
 from . import __version__, interrupts
 from .errors import SymbioError, UsageError
+from .files import check_output, write_atomic  # noqa: F401  (write_atomic: symbio.cli's since the start)
 
 EXIT_INTERNAL = 1
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, what a shell reports for a process Ctrl-C ended
@@ -80,36 +79,6 @@ def bounded(fn):
             return fn(*args, **kwargs)
 
     return wrapper
-
-
-def write_atomic(path: str, text: str) -> None:
-    """Write ``text`` to ``path`` all at once: a reader sees the old file or the new one."""
-    directory = os.path.dirname(os.path.abspath(path)) or "."
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=".symbio-", suffix=".tmp", dir=directory)
-    except OSError as exc:
-        raise UsageError(f"cannot write {path}: {exc.strerror}") from None
-    try:
-        os.fchmod(fd, _file_mode(path))  # mkstemp makes it 0600; give it what open() would
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-
-
-def _file_mode(path: str) -> int:
-    """The existing file's permissions, or a new file's under the umask."""
-    try:
-        return stat.S_IMODE(os.stat(path).st_mode)
-    except OSError:
-        umask = os.umask(0)
-        os.umask(umask)
-        return 0o666 & ~umask
 
 
 def _emit_json(data) -> None:
@@ -344,6 +313,8 @@ def compile_cmd(model, instance, copts, declared, max_states, verbose, as_json, 
     from .compiler.ir.json_form import dumps
     from .errors import LimitError
 
+    if output is not None:
+        check_output(output)  # before the work: an output that cannot be replaced is known now
     t0 = time.perf_counter()
     compiled = compile_file(model, instance, copts)
     _notes(compiled, verbose)
@@ -391,7 +362,7 @@ def compile_cmd(model, instance, copts, declared, max_states, verbose, as_json, 
     if limit_note:
         console.print(f"[yellow]note:[/] {limit_note}")
     if output:
-        console.print(f"wrote {output}")
+        console.print(f"wrote {output}", highlight=False)
     if timings:
         t = Table(title="phases")
         t.add_column("phase")

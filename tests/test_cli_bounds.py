@@ -39,6 +39,7 @@ from symbio.compiler.ir import json_form as ir_json
 from symbio.compiler.ir.expr import TRUE, Const, Layer, Ref, eq
 from symbio.compiler.ir.model import (CPD, Action, Categorical, Default, DefaultKind, InitialState, Model, Outcome,
                                       Reward, RewardMode, RewardTerm, Rule, Variable, VarType)
+from symbio.files import STALE_AFTER, remove_stale_temps
 from symbio.interrupts import GRACE
 
 from conftest import DOMAINS, REPO
@@ -187,3 +188,187 @@ def test_sigint_while_the_main_thread_is_in_c_code_ends_within_a_second(tmp_path
             proc.wait()
     assert proc.returncode == 130 and err == b"interrupted\n", (proc.returncode, err)
     assert GRACE <= took < 1.0, took
+
+
+def _writer(tmp_path, target: str, signum: int) -> subprocess.CompletedProcess:
+    """A process that writes ``target`` and receives ``signum`` while its temporary file exists."""
+    script = tmp_path / "writer.py"
+    script.write_text(
+        "import os, signal, sys\n"
+        "from symbio import interrupts\n"
+        "from symbio.files import write_atomic\n"
+        "def fsync(fd):\n"
+        f"    os.kill(os.getpid(), {int(signum)})\n"
+        "os.fsync = fsync\n"
+        "with interrupts.bounded():\n"
+        "    write_atomic(sys.argv[1], 'new text')\n"
+    )
+    return subprocess.run([sys.executable, str(script), target], capture_output=True, timeout=TIMEOUT, cwd=REPO)
+
+
+def test_sigterm_while_writing_removes_the_temporary_file_and_exits_143(tmp_path):
+    target = tmp_path / "out.json"
+    target.write_text("old text")
+    done = _writer(tmp_path, str(target), signal.SIGTERM)
+    assert done.returncode == 143 and done.stderr == b"terminated\n", done
+    assert temps(tmp_path) == [] and target.read_text() == "old text"
+
+
+@pytest.mark.slow
+def test_sigterm_during_compile_o_leaves_the_old_file_or_the_new_one_and_no_temporary(ir, tmp_path):
+    source = ir(switches(12), "big.json")  # 4,096 states: enumerated in about half a second
+    target = tmp_path / "out.json"
+    target.write_text("old")
+    codes = set()
+    for delay in (0.0, 0.2, 0.4, 0.6, 0.8, 1.0, 1.2):
+        code, err, took = _signalled(["-m", "symbio.cli", "compile", source, "-o", str(target)], delay,
+                                     signal.SIGTERM, str(tmp_path), may_finish=True)
+        codes.add(code)
+        assert code in (0, 143) and "Traceback" not in err and took < 1.0, (delay, code, err, took)
+        assert code == 0 or err.strip() == "terminated"
+        assert temps(tmp_path) == [], delay
+        text = target.read_text()
+        assert text == "old" or ir_json.loads(text).name == "switches"
+    assert 143 in codes
+
+
+def test_a_temporary_file_left_by_sigkill_is_removed_by_the_next_write(ir, tmp_path):
+    target = tmp_path / "out.json"
+    done = _writer(tmp_path, str(target), signal.SIGKILL)
+    assert done.returncode == -signal.SIGKILL
+    (left,) = temps(tmp_path)
+    assert left.startswith(".symbio-out.json.")  # named after its target, with its writer's pid
+    young = run("compile", ir(corridor()), "-o", str(target))
+    assert young.returncode == 0 and temps(tmp_path) == [left]  # written a moment ago: maybe still being written
+    old = time.time() - STALE_AFTER - 5
+    os.utime(tmp_path / left, (old, old))
+    again = run("compile", ir(corridor()), "-o", str(target))
+    assert again.returncode == 0 and temps(tmp_path) == []
+    assert ir_json.loads(target.read_text()) == corridor()
+
+
+def test_a_living_writers_temporary_file_stays(tmp_path):
+    live = tmp_path / f".symbio-out.json.{os.getpid()}.0123abcd.tmp"      # this process: alive
+    other = tmp_path / ".symbio-other.json.999999999.0123abcd.tmp"         # another target's
+    legacy_young = tmp_path / ".symbio-a1b2c3d4.tmp"                        # an older symbio's, recent
+    for p in (live, other, legacy_young):
+        p.write_text("partial")
+        os.utime(p, (time.time() - 600, time.time() - 600))
+    assert remove_stale_temps(str(tmp_path), "out.json") == []
+    os.utime(legacy_young, (time.time() - 7200, time.time() - 7200))
+    assert remove_stale_temps(str(tmp_path), "out.json") == [str(legacy_young)]
+    assert temps(tmp_path) == sorted([live.name, other.name])
+
+
+# --- -o: what it may replace, and when the disk says no ----------------------------------------------
+
+
+def test_output_must_be_a_regular_file(runner, ir, tmp_path):
+    model = ir(corridor())
+    real = tmp_path / "real.json"
+    real.write_text("keep")
+    link = tmp_path / "link.json"
+    link.symlink_to(real)
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    for target, kind in ((link, "a symbolic link"), (fifo, "a FIFO"), ("/proc/self/fd/1", "a symbolic link")):
+        res = runner.invoke(cli, ["compile", model, "-o", str(target)])
+        assert res.exit_code == 2 and f"cannot write {target}: it is {kind}" in res.stderr, res.stderr
+    assert link.is_symlink() and real.read_text() == "keep" and stat.S_ISFIFO(os.lstat(fifo).st_mode)
+    res = runner.invoke(cli, ["compile", model, "-o", str(tmp_path)])
+    assert res.exit_code == 2 and "is a directory" in res.stderr
+    res = runner.invoke(cli, ["compile", model, "-o", ""])
+    assert res.exit_code == 2 and "-o needs a file name" in res.stderr
+    assert temps(tmp_path) == []
+
+
+def test_full_disk_is_a_limit_error_naming_the_path(runner, ir, tmp_path, monkeypatch):
+    def full(fd):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    target = tmp_path / "out.json"
+    target.write_text("old")
+    monkeypatch.setattr(os, "fsync", full)
+    res = runner.invoke(cli, ["compile", ir(corridor()), "-o", str(target)])
+    assert res.exit_code == 7 and f"cannot write {target}: No space left on device" in res.stderr, res.stderr
+    assert target.read_text() == "old" and temps(tmp_path) == []
+
+
+def test_file_size_limit_is_a_limit_error(ir, tmp_path):
+    target = tmp_path / "out.json"
+
+    def small_files():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (200, 200))  # Python ignores SIGXFSZ: writes fail with EFBIG
+
+    done = run("compile", ir(corridor()), "-o", str(target), preexec_fn=small_files)
+    assert done.returncode == 7 and f"cannot write {target}: File too large" in done.stderr, done.stderr
+    assert "Traceback" not in done.stderr and not target.exists() and temps(tmp_path) == []
+
+
+@pytest.fixture
+def tiny_tmpfs(tmp_path):
+    """A full 64 KiB tmpfs (root only; skipped elsewhere)."""
+    mnt = tmp_path / "mnt"
+    mnt.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mnt)],
+                      capture_output=True, timeout=TIMEOUT).returncode != 0:
+        pytest.skip("cannot mount a tmpfs here (needs root)")
+    try:
+        with open(mnt / "filler", "wb", buffering=0) as fh:
+            try:
+                while True:
+                    fh.write(b"x" * 4096)
+                    fh.flush()
+            except OSError:
+                pass
+        yield mnt
+    finally:
+        subprocess.run(["umount", str(mnt)], capture_output=True, timeout=TIMEOUT)
+
+
+def test_a_really_full_disk(ir, tiny_tmpfs):
+    target = tiny_tmpfs / "out.json"
+    done = run("compile", ir(corridor()), "-o", str(target))
+    assert done.returncode == 7 and f"cannot write {target}: No space left on device" in done.stderr, done.stderr
+    assert not target.exists() and temps(tiny_tmpfs) == []
+
+
+def _can_create(directory) -> bool:
+    try:
+        (directory / "probe").write_text("")
+    except OSError:
+        return False
+    (directory / "probe").unlink()
+    return True
+
+
+@pytest.fixture
+def read_only_dir(tmp_path):
+    """A directory nothing can be created in: mode 0555, or immutable (chattr +i) for root; else skipped."""
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    (ro / "out.json").write_text("old")
+    ro.chmod(0o555)
+    if not _can_create(ro):
+        try:
+            yield ro
+        finally:
+            ro.chmod(0o755)
+        return
+    ro.chmod(0o755)  # root ignores the mode: make it immutable instead
+    if not shutil.which("chattr") or subprocess.run(["chattr", "+i", str(ro)], capture_output=True,
+                                                    timeout=TIMEOUT).returncode != 0:
+        pytest.skip("root ignores a directory's mode and chattr +i is not available here")
+    try:
+        if _can_create(ro):
+            pytest.skip("chattr +i does not stop root here")
+        yield ro
+    finally:
+        subprocess.run(["chattr", "-i", str(ro)], capture_output=True, timeout=TIMEOUT)
+
+
+def test_read_only_target_is_a_usage_error_naming_the_path(ir, read_only_dir):
+    target = read_only_dir / "out.json"
+    done = run("compile", ir(corridor()), "-o", str(target))
+    assert done.returncode == 2 and f"cannot write {target}: " in done.stderr, done.stderr
+    assert "Traceback" not in done.stderr and target.read_text() == "old" and temps(read_only_dir) == []
