@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 from ..errors import Location, ParseError, UsageError
+from ..files import read_head, read_input
 from .ir.model import Model
 
 
@@ -118,8 +119,7 @@ def detect(path: str) -> FrontEnd:
         if ext in fe.extensions:
             return fe
     try:
-        with open(path, encoding="utf-8", errors="replace") as fh:
-            head = fh.read(4096)
+        head = read_head(path, 4096).decode("utf-8", errors="replace")
     except OSError as exc:
         raise UsageError(f"cannot read {path}: {exc.strerror}") from None
     for fe in registry().values():
@@ -131,11 +131,19 @@ def detect(path: str) -> FrontEnd:
 
 
 def read_text(path: str) -> str:
-    """A model file's text; unreadable or non-UTF-8 files are the user's error, located."""
+    """A model file's text; unreadable, not a regular file, too large or not UTF-8: the user's error, located.
+
+    Universal newlines, as ``open()`` in text mode would read it.
+    """
     try:
-        with open(path, encoding="utf-8") as fh:
-            return fh.read()
+        data = read_input(path)
     except OSError as exc:
         raise UsageError(f"cannot read {path}: {exc.strerror}") from None
+    try:
+        text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise ParseError(f"not UTF-8 text ({exc.reason})", Location(path)) from None
+        before = data[:exc.start]
+        line = before.count(b"\n") + 1
+        col = len(before[before.rfind(b"\n") + 1:].decode("utf-8", errors="replace")) + 1
+        raise ParseError(f"not UTF-8 text ({exc.reason})", Location(path, line, col)) from None
+    return text.replace("\r\n", "\n").replace("\r", "\n")

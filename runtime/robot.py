@@ -40,6 +40,7 @@ import sys
 from dataclasses import dataclass
 
 from ..errors import Location, ParseError, UsageError
+from ..files import read_input
 from .patterns import parse_pattern, variables
 from .tomlkeys import KeyLocator
 
@@ -108,8 +109,7 @@ _AT = re.compile(r"\(at line (\d+), column (\d+)\)")
 def read_robot(path: str) -> RobotSpec:
     """The robot file at ``path``, checked."""
     try:
-        with open(path, "rb") as fh:
-            raw = fh.read()
+        raw = read_input(path)  # a regular file, at most symbio.files.MAX_INPUT_BYTES
     except OSError as exc:
         raise UsageError(f"cannot read {path}: {exc.strerror}") from None
     try:

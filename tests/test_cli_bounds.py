@@ -39,7 +39,7 @@ from symbio.compiler.ir import json_form as ir_json
 from symbio.compiler.ir.expr import TRUE, Const, Layer, Ref, eq
 from symbio.compiler.ir.model import (CPD, Action, Categorical, Default, DefaultKind, InitialState, Model, Outcome,
                                       Reward, RewardMode, RewardTerm, Rule, Variable, VarType)
-from symbio.files import STALE_AFTER, remove_stale_temps
+from symbio.files import MAX_INPUT_BYTES, STALE_AFTER, remove_stale_temps
 from symbio.interrupts import GRACE
 
 from conftest import DOMAINS, REPO
@@ -372,3 +372,56 @@ def test_read_only_target_is_a_usage_error_naming_the_path(ir, read_only_dir):
     done = run("compile", ir(corridor()), "-o", str(target))
     assert done.returncode == 2 and f"cannot write {target}: " in done.stderr, done.stderr
     assert "Traceback" not in done.stderr and target.read_text() == "old" and temps(read_only_dir) == []
+
+
+# --- input files ----------------------------------------------------------------------------------------
+
+
+@pytest.fixture
+def fifo(tmp_path):
+    path = tmp_path / "fifo"
+    os.mkfifo(path)
+    return str(path)
+
+
+@pytest.mark.parametrize("where", ["model", "model.json", "observations", "rddl instance", "robot"])
+@pytest.mark.parametrize("special", ["fifo", "/dev/zero", "/dev/urandom"])
+def test_an_input_that_is_not_a_regular_file_is_refused_at_once(where, special, fifo, tmp_path):
+    path = fifo if special == "fifo" else special
+    if where == "model.json":  # by its extension, the IR's reader: no sniffing of its head first
+        os.symlink(path, tmp_path / "m.json")
+        path = str(tmp_path / "m.json")
+    args = {
+        "model": ["compile", path],
+        "model.json": ["compile", path],
+        "observations": ["compile", WANDERING[0], "--observations", path],
+        "rddl instance": ["compile", os.path.join(DOMAINS, "rddl", "wandering.rddl"), path],
+        "robot": ["run", path],
+    }[where]
+    started = time.monotonic()
+    done = run(*args, timeout=30)
+    kind = "a FIFO" if special == "fifo" else "a character device"
+    assert done.returncode == 2, done.stderr
+    assert f"cannot read {path}: it is {kind}, not a regular file" in done.stderr, done.stderr
+    assert time.monotonic() - started < 30
+
+
+def test_an_input_over_the_size_cap_is_a_limit_error(tmp_path):
+    big = tmp_path / "big.pl"
+    with open(big, "wb") as fh:
+        fh.truncate(MAX_INPUT_BYTES + 1)  # sparse: nothing is written
+    obs = tmp_path / "obs.txt"
+    with open(obs, "wb") as fh:
+        fh.truncate(MAX_INPUT_BYTES + 1)
+    for args, path in ((["compile", str(big)], big), (["compile", WANDERING[0], "--observations", str(obs)], obs)):
+        done = run(*args)
+        assert done.returncode == 7, done.stderr
+        assert f"{path}: limit exceeded: the file is larger than the 64 MiB an input file may have" in done.stderr
+
+
+def test_an_include_that_is_not_a_regular_file_is_an_error_at_the_directive(tmp_path):
+    os.mkfifo(tmp_path / "world.pl")
+    main = tmp_path / "main.pl"
+    main.write_text(":- include('world.pl').\n")
+    done = run("compile", str(main), timeout=30)
+    assert done.returncode == 3 and f"{main}:1:4: parse error: include" in done.stderr, done.stderr

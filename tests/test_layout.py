@@ -87,16 +87,17 @@ def layer(mod: str) -> str:
     return mod or "symbio"
 
 
-# what each layer may import, besides itself
+# what each layer may import, besides itself; `files` (bounded input reads) is a foundation like
+# `errors`, importing nothing of symbio but it and `interrupts`
 ALLOWED = {
     "ir": {"errors"},
     "mdp": {"ir", "errors"},
-    "ddc": {"ir", "mdp", "errors", "options", "compiler.timers", "compiler.frontends"},
-    "rddl": {"ir", "mdp", "errors", "options", "compiler.timers", "compiler.frontends"},
+    "ddc": {"ir", "mdp", "errors", "files", "options", "compiler.timers", "compiler.frontends"},
+    "rddl": {"ir", "mdp", "errors", "files", "options", "compiler.timers", "compiler.frontends"},
     "backends": {"ir", "mdp", "errors", "options"},
     # sessions sit on top: any front end (DDC's sensors), the compiler, the backends; never the CLI
-    "runtime": {"ir", "mdp", "ddc", "rddl", "backends", "errors", "options", "compiler", "compiler.frontends",
-                "compiler.timers"},
+    "runtime": {"ir", "mdp", "ddc", "rddl", "backends", "errors", "files", "options", "compiler",
+                "compiler.frontends", "compiler.timers"},
 }
 
 

@@ -28,6 +28,7 @@ import sys
 import types
 
 from ...errors import GroundingError, Location, ParseError, UsageError
+from ...files import read_input
 from . import ast as A
 from ..ir.values import MAX_INT_DIGITS, allow_int_digits
 
@@ -37,8 +38,7 @@ from ..ir.values import MAX_INT_DIGITS, allow_int_digits
 def read_text(path: str) -> str:
     """The file's text with ``\\r\\n`` normalised; non-UTF-8 bytes only inside comments."""
     try:
-        with open(path, "rb") as fh:
-            data = fh.read()
+        data = read_input(path)  # a regular file, at most symbio.files.MAX_INPUT_BYTES
     except OSError as exc:
         raise UsageError(f"cannot read {path}: {exc.strerror}") from None
     try:

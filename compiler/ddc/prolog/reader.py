@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 from typing import Iterator
 
 from ....errors import Location, ParseError
+from ....files import read_input
 from .lexer import (
     COL, END, EOF, ERR, KIND, LAYOUT, LINE, NAME, NUM, PUNCT, QUOTED, START, STOP, STR, VALUE, VAR, Locator, describe, tokenize,
 )
@@ -406,8 +407,7 @@ def read_source(path: str) -> str:
     OSError passes through: whether a missing file is the user's command line
     (UsageError) or a directive (ParseError there) is the caller's to say.
     """
-    with open(path, "rb") as fh:
-        data = fh.read()
+    data = read_input(path)  # a regular file, at most symbio.files.MAX_INPUT_BYTES
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError as exc:
