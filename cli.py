@@ -262,9 +262,35 @@ class Declared:
 
 
 _COMMON_COMPILE = [
-    click.option("--max-states", type=int, default=None, help="Stop enumerating beyond this many states."),
+    click.option("--max-states", type=int, default=None,
+                 help="Stop enumerating beyond this many states (exit 7); default 2,000,000."),
     click.option("-v", "--verbose", is_flag=True, help="List what the compiler skipped or grounded in Python."),
 ]
+
+
+def _at_least(flag: str, value, minimum: int, hint: str = "") -> None:
+    """A numeric flag below its minimum is a usage error (exit 2) that names it."""
+    if value is not None and value < minimum:
+        raise UsageError(f"{flag} must be at least {minimum} (got {value}){hint}")
+
+
+def _max_states(value: int | None) -> int:
+    """``--max-states``: at least 1; not given, the default."""
+    from .compiler.mdp.flatten import DEFAULT_MAX_STATES
+
+    _at_least("--max-states", value, 1, "; compile --no-enumerate skips enumerating" if value == 0 else "")
+    return DEFAULT_MAX_STATES if value is None else value
+
+
+def _fits_in_memory(flag: str, value: int, nbytes: int, what: str) -> None:
+    """Refuse (exit 7) a flag whose value needs more memory than the machine has free."""
+    from .errors import LimitError
+    from .memory import available_bytes, format_bytes
+
+    free = available_bytes()
+    if free is not None and nbytes > free:
+        raise LimitError(f"{flag} {value}: {what} would take {format_bytes(nbytes)}, more than the "
+                         f"{format_bytes(free)} of memory available")
 
 
 def compile_options(fn):
@@ -302,17 +328,24 @@ def _notes(compiled, verbose):
 @click.option("--timings", is_flag=True, help="Print the time of each compiler phase.")
 @click.option("--explain", is_flag=True, help="List the generated frame axioms and what they cover.")
 @click.option("--check", is_flag=True, help="Validate only (the validator always runs; this skips enumeration).")
+@click.option("--no-enumerate", is_flag=True, help="Do not enumerate the reachable states (as --check).")
 @handles_errors
 @bounded
 def compile_cmd(model, instance, copts, declared, max_states, verbose, as_json, output,
-                timings, explain, check):
-    """Compile MODEL (and an RDDL INSTANCE) to the grounded MDP; report its size."""
+                timings, explain, check, no_enumerate):
+    """Compile MODEL (and an RDDL INSTANCE) to the grounded MDP; report its size.
+
+    Past --max-states the summary still comes (reachable states not
+    known, a note why; -o is written: the IR does not depend on it) and the
+    exit code is 7.
+    """
     from .compiler import compile_file
     from .compiler.explain import frame_axiom_report
-    from .compiler.mdp.flatten import DEFAULT_MAX_STATES, build_flat
+    from .compiler.mdp.flatten import build_flat
     from .compiler.ir.json_form import dumps
     from .errors import LimitError
 
+    max_states = _max_states(max_states)
     if output is not None:
         check_output(output)  # before the work: an output that cannot be replaced is known now
     t0 = time.perf_counter()
@@ -321,11 +354,12 @@ def compile_cmd(model, instance, copts, declared, max_states, verbose, as_json, 
     m = compiled.model
     flat = None
     limit_note = None
-    if not check and max_states != 0:
+    limit = None
+    if not (check or no_enumerate):
         try:
-            flat = build_flat(m, max_states or DEFAULT_MAX_STATES, compiled.timings)
+            flat = build_flat(m, max_states, compiled.timings)
         except LimitError as err:
-            limit_note = err.message
+            limit, limit_note = err, err.message
     text = dumps(m) if output else None
     if output:
         write_atomic(output, text)
@@ -349,6 +383,8 @@ def compile_cmd(model, instance, copts, declared, max_states, verbose, as_json, 
         summary["note"] = limit_note
     if as_json:
         _emit_json(summary)
+        if limit is not None:
+            raise limit
         return
     console = _console()
     from rich.table import Table
@@ -359,8 +395,6 @@ def compile_cmd(model, instance, copts, declared, max_states, verbose, as_json, 
         table.add_row(key.replace("_", " "), "not enumerated" if value is None else str(value))
     table.add_row("time", f"{elapsed:.3f} s")
     console.print(table)
-    if limit_note:
-        console.print(f"[yellow]note:[/] {limit_note}")
     if output:
         console.print(f"wrote {output}", highlight=False)
     if timings:
@@ -372,6 +406,8 @@ def compile_cmd(model, instance, copts, declared, max_states, verbose, as_json, 
         console.print(t)
     if axioms is not None:
         _print_axioms(console, axioms)
+    if limit is not None:
+        raise limit  # its message on stderr, exit 7
 
 
 def _print_axioms(console, axioms):
@@ -424,14 +460,15 @@ def solve_cmd(model, instance, copts, declared, max_states, verbose, backend, ho
     """
     from .backends import Problem, get_backend, settings_for, solve
     from .compiler import compile_file
-    from .compiler.mdp.flatten import DEFAULT_MAX_STATES
 
+    max_states = _max_states(max_states)
+    _at_least("--seed", seed, 0)
     chosen = get_backend(backend)
     settings = settings_for(chosen, horizon=horizon, discount=discount, seed=seed,
                             **declared.backend_values(chosen))
     compiled = compile_file(model, instance, copts)
     _notes(compiled, verbose)
-    problem = Problem(compiled.model, max_states or DEFAULT_MAX_STATES)
+    problem = Problem(compiled.model, max_states)
     decision = solve(chosen, problem, settings)
     if as_json:
         _emit_json(decision.to_json())
@@ -485,13 +522,13 @@ def compare_cmd(model, instance, copts, declared, max_states, verbose, horizon, 
     from .backends import Problem, get_backend, settings_for
     from .backends.hype_mc.compare import compare
     from .compiler import compile_file
-    from .compiler.mdp.flatten import DEFAULT_MAX_STATES
 
+    max_states = _max_states(max_states)
     hype = get_backend("hype")
     settings = settings_for(hype, horizon=horizon, discount=discount, **declared.backend_values(hype))
     compiled = compile_file(model, instance, copts)
     _notes(compiled, verbose)
-    problem = Problem(compiled.model, max_states or DEFAULT_MAX_STATES)
+    problem = Problem(compiled.model, max_states)
     result = compare(problem, settings, seeds)
     if as_json:
         _emit_json(result.to_json())
@@ -535,8 +572,13 @@ def simulate_cmd(model, instance, copts, declared, max_states, verbose, policy, 
     from .backends.value_iteration import vi_policy
     from .compiler.mdp.simulator import RandomPolicy, Simulator
     from .compiler import compile_file
-    from .compiler.mdp.flatten import DEFAULT_MAX_STATES
 
+    max_states = _max_states(max_states)
+    _at_least("--seed", seed, 0)
+    _at_least("--episodes", episodes, 1)
+    _at_least("--horizon", horizon, 1)
+    # every episode's return is kept (8 bytes each); the batches' own arrays are small
+    _fits_in_memory("--episodes", episodes, 8 * episodes, "the episodes' returns")
     compiled = compile_file(model, instance, copts)
     _notes(compiled, verbose)
     m = compiled.model
@@ -545,7 +587,7 @@ def simulate_cmd(model, instance, copts, declared, max_states, verbose, policy, 
         raise UsageError("simulating needs a finite horizon: give --horizon H")
     simulator = Simulator(m)
     if policy == "vi":
-        chosen = vi_policy(Problem(m, max_states or DEFAULT_MAX_STATES), horizon, discount)
+        chosen = vi_policy(Problem(m, max_states), horizon, discount)
     else:
         chosen = RandomPolicy(simulator.sampler)
     result = simulator.run(chosen, episodes, horizon, discount, np.random.default_rng(seed))

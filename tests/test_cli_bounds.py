@@ -41,6 +41,7 @@ from symbio.compiler.ir.model import (CPD, Action, Categorical, Default, Default
                                       Reward, RewardMode, RewardTerm, Rule, Variable, VarType)
 from symbio.files import MAX_INPUT_BYTES, STALE_AFTER, remove_stale_temps
 from symbio.interrupts import GRACE
+from symbio.memory import available_bytes
 
 from conftest import DOMAINS, REPO
 from models import corridor
@@ -372,6 +373,54 @@ def test_read_only_target_is_a_usage_error_naming_the_path(ir, read_only_dir):
     done = run("compile", ir(corridor()), "-o", str(target))
     assert done.returncode == 2 and f"cannot write {target}: " in done.stderr, done.stderr
     assert "Traceback" not in done.stderr and target.read_text() == "old" and temps(read_only_dir) == []
+
+
+# --- flags --------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("args,code,message", [
+    (["solve", "{m}", "--seed", "-1"], 2, "--seed must be at least 0 (got -1)"),
+    (["simulate", "{m}", "--seed", "-1"], 2, "--seed must be at least 0 (got -1)"),
+    (["solve", "{m}", "--max-states", "-1"], 2, "--max-states must be at least 1 (got -1)"),
+    (["solve", "{m}", "--max-states", "0"], 2, "--max-states must be at least 1 (got 0)"),
+    (["compile", "{m}", "--max-states", "0"], 2, "compile --no-enumerate skips enumerating"),
+    (["compare", "{m}", "--max-states", "-5"], 2, "--max-states must be at least 1 (got -5)"),
+    (["simulate", "{m}", "--episodes", "0"], 2, "--episodes must be at least 1 (got 0)"),
+    (["simulate", "{m}", "--episodes", str(10**12)], 7, f"--episodes {10**12}: the episodes' returns would take"),
+    (["simulate", "{m}", "--horizon", "0"], 2, "--horizon must be at least 1 (got 0)"),
+])
+def test_flags_out_of_range(runner, ir, args, code, message):
+    res = runner.invoke(cli, [a.format(m=ir(corridor())) for a in args])
+    assert res.exit_code == code and message in res.stderr, res.stderr
+
+
+@pytest.mark.parametrize("command", ["solve", "compare", "simulate"])
+def test_a_horizon_whose_policy_table_cannot_fit_is_refused_up_front(runner, command):
+    horizon = 10**9  # 96 states x 2 bytes x 10**9 steps: 179 GiB
+    free = available_bytes()
+    if free is not None and free > 96 * 2 * horizon:
+        pytest.skip("this machine has room for a 179 GiB table")
+    args = [command, *WANDERING, "--horizon", str(horizon)] + (["--policy", "vi"] if command == "simulate" else [])
+    started = time.monotonic()
+    res = runner.invoke(cli, args)
+    assert res.exit_code == 7, res.stderr
+    assert "a horizon of 1000000000 steps over 96 states: the policy table would take 178.8 GiB" in res.stderr
+    assert "give a smaller --horizon" in res.stderr and time.monotonic() - started < 30
+
+
+def test_compile_past_max_states_exits_7_with_the_summary(runner, ir, tmp_path):
+    model = ir(corridor())
+    target = tmp_path / "out.json"
+    res = runner.invoke(cli, ["compile", model, "--max-states", "1", "--json", "-o", str(target)])
+    assert res.exit_code == 7 and "limit exceeded: more than 1 reachable states" in res.stderr
+    summary = json.loads(res.stdout)
+    assert summary["reachable_states"] is None and "more than 1 reachable states" in summary["note"]
+    assert ir_json.loads(target.read_text()) == corridor()  # the IR does not depend on the enumeration
+    res = runner.invoke(cli, ["compile", model, "--max-states", "1"])
+    assert res.exit_code == 7 and "not enumerated" in res.stdout and "more than 1 reachable states" in res.stderr
+    for skip in ("--no-enumerate", "--check"):
+        res = runner.invoke(cli, ["compile", model, "--max-states", "1", skip, "--json"])
+        assert res.exit_code == 0 and json.loads(res.stdout)["reachable_states"] is None
 
 
 # --- input files ----------------------------------------------------------------------------------------

@@ -87,14 +87,14 @@ def layer(mod: str) -> str:
     return mod or "symbio"
 
 
-# what each layer may import, besides itself; `files` (bounded input reads) is a foundation like
-# `errors`, importing nothing of symbio but it and `interrupts`
+# what each layer may import, besides itself; `files` (bounded input reads) and `memory` (what an
+# allocation may take) are foundations like `errors`, importing nothing of symbio but it and `interrupts`
 ALLOWED = {
     "ir": {"errors"},
     "mdp": {"ir", "errors"},
     "ddc": {"ir", "mdp", "errors", "files", "options", "compiler.timers", "compiler.frontends"},
     "rddl": {"ir", "mdp", "errors", "files", "options", "compiler.timers", "compiler.frontends"},
-    "backends": {"ir", "mdp", "errors", "options"},
+    "backends": {"ir", "mdp", "errors", "memory", "options"},
     # sessions sit on top: any front end (DDC's sensors), the compiler, the backends; never the CLI
     "runtime": {"ir", "mdp", "ddc", "rddl", "backends", "errors", "files", "options", "compiler",
                 "compiler.frontends", "compiler.timers"},

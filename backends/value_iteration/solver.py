@@ -24,7 +24,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ...compiler.mdp.flatten import FlatModel
-from ...errors import SolverError
+from ...errors import LimitError, SolverError
 
 TIE_TOLERANCE = 1e-9
 
@@ -227,17 +227,32 @@ def root_q(flat: FlatModel, ids: np.ndarray, probs: np.ndarray, v_next: np.ndarr
     return q, action, root_value
 
 
+def _table_fits(horizon: int, n: int, itemsize: int) -> None:
+    """The policy table (an action per step and state) must fit in memory: else a LimitError, up front."""
+    from ...memory import available_bytes, format_bytes
+
+    need = horizon * n * itemsize
+    free = available_bytes()
+    if free is not None and need > free:
+        raise LimitError(f"a horizon of {horizon} steps over {n} states: the policy table would take "
+                         f"{format_bytes(need)}, more than the {format_bytes(free)} of memory available; "
+                         "give a smaller --horizon")
+
+
 def finite_horizon(flat: FlatModel, horizon: int, discount: float = 1.0, keep_policy: bool = True,
                    threads: int | None = None) -> VIResult:
     """V_h for h = 1..H steps to go; V_0 = 0; a terminal state pays its reward once."""
     if horizon < 1:
         raise SolverError(f"the horizon must be at least 1 (got {horizon})")
+    n = flat.n_states
+    dtype = np.int16 if flat.n_actions < 2**15 else np.int32
+    if keep_policy:
+        _table_fits(horizon, n, np.dtype(dtype).itemsize)
     t0 = time.perf_counter()
     backup = _Backup(flat, threads)
-    n = flat.n_states
     v = np.zeros(n)
     v_prev = np.zeros(n)
-    policy = np.zeros((horizon, n), dtype=np.int16 if flat.n_actions < 2**15 else np.int32) if keep_policy else None
+    policy = np.zeros((horizon, n), dtype=dtype) if keep_policy else None
     try:
         for h in range(1, horizon + 1):
             v_prev, v = v, v_prev
