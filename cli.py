@@ -40,24 +40,25 @@ def handles_errors(fn):
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
         try:
-            interrupts.unguard()
-            return fn(*args, **kwargs)
-        except SymbioError as err:
-            _fail(err)
-        except KeyboardInterrupt:
+            try:
+                interrupts.unguard()
+                return fn(*args, **kwargs)
+            except SymbioError as err:
+                _fail(err)
+            except (click.exceptions.Exit, click.ClickException, SystemExit):
+                raise
+            except Exception as exc:  # a bug in symbio, not the user's mistake
+                if os.environ.get("SYMBIO_DEBUG"):
+                    raise
+                click.echo(
+                    f"internal error: {type(exc).__name__}: {exc}\n"
+                    "  (a bug in symbio; rerun with SYMBIO_DEBUG=1 for the traceback and report it)",
+                    err=True,
+                )
+                sys.exit(EXIT_INTERNAL)
+        except KeyboardInterrupt:  # from the body, or while an error above was being printed
             interrupts.report(b"interrupted\n", echo=lambda text: click.echo(text, err=True))
             sys.exit(EXIT_INTERRUPTED)
-        except (click.exceptions.Exit, click.ClickException, SystemExit):
-            raise
-        except Exception as exc:  # a bug in symbio, not the user's mistake
-            if os.environ.get("SYMBIO_DEBUG"):
-                raise
-            click.echo(
-                f"internal error: {type(exc).__name__}: {exc}\n"
-                "  (a bug in symbio; rerun with SYMBIO_DEBUG=1 for the traceback and report it)",
-                err=True,
-            )
-            sys.exit(EXIT_INTERNAL)
         finally:
             interrupts.guard()  # the interpreter's shutdown: a Ctrl-C there exits 130 at once, no traceback
 
