@@ -345,3 +345,12 @@ def test_no_joint_action_satisfying_the_preconditions_is_an_error_at_the_instanc
     assert err.value.location.file.endswith("i.rddl")
     assert err.value.location.line == line_of(RDDL_INSTANCE, "instance toggle_1")
     assert "no joint action" in err.value.message and "max-nondef-actions 1" in err.value.message
+
+
+def test_a_strict_equality_binds_nothing_in_clingo_as_in_prolog(tmp_path):
+    # Y == X with Y unbound fails in Prolog; clingo read it as Y = X
+    domain = WORLD.replace("region(a).", "region(a). region(b).") + \
+        "p(X, Y) :- region(X), Y == X.\npos:t+1 ~ val(R) := action(go), p(R, _).\n" + \
+        "adm(action(go)):t := true.\nreward:t ~ val(1) := true.\n"
+    asp, py = both_grounders(tmp_path, domain)
+    assert dumps(asp.model) == dumps(py.model)

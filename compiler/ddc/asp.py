@@ -568,7 +568,7 @@ def _binds(goal: Term, bound: set, engine: Engine) -> bool:
         return False
     ind, args = goal.indicator, goal.args
     vs = lambda t: set(_vars(t))  # noqa: E731
-    if ind in ("=/2", "==/2"):
+    if ind == "=/2":   # (==/2 is a test: it binds nothing)
         if vs(args[0]) <= bound:
             bound |= vs(args[1])
         elif vs(args[1]) <= bound:
@@ -598,7 +598,7 @@ def check_bound(goals: list[Term], bound: set, needed: set, engine: Engine) -> N
             changed |= _binds(g, bound, engine)
     for g in goals:
         if isinstance(g, Struct) and g.indicator not in engine.clauses and not (
-            g.indicator in ("=/2", "==/2", "is/2", "between/3", "member/2")
+            g.indicator in ("=/2", "is/2", "between/3", "member/2")
         ):
             needed = needed | set(_vars(g))  # tests need all their variables bound
     missing = needed - bound
