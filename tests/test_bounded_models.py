@@ -4,7 +4,6 @@ model from both grounders, a warning at its line, or an error at its source."""
 from __future__ import annotations
 
 import json
-import sys
 
 import pytest
 
@@ -345,6 +344,56 @@ def test_no_joint_action_satisfying_the_preconditions_is_an_error_at_the_instanc
     assert err.value.location.file.endswith("i.rddl")
     assert err.value.location.line == line_of(RDDL_INSTANCE, "instance toggle_1")
     assert "no joint action" in err.value.message and "max-nondef-actions 1" in err.value.message
+
+
+# --- 6. DDC errors name their clause -----------------------------------------------------------
+
+
+def test_no_applicable_action_is_an_error_at_the_first_adm_clause(tmp_path):
+    domain = WORLD.replace("adm(action(wait)):t := true.", "adm(action(wait)):t := pos:t ~= nowhere.") + \
+        "adm(action(go)):t := fail.\nreward:t ~ val(1) := true.\n"
+    with pytest.raises(GroundingError) as err:
+        compile_ddc(tmp_path, domain)
+    assert err.value.location.line == 4 and "no applicable action" in err.value.message
+
+
+def test_a_domain_without_adm_clauses_is_an_error_at_its_file(tmp_path):
+    domain = WORLD.replace("adm(action(wait)):t := true.\n", "") + "reward:t ~ val(1) := true.\n"
+    with pytest.raises(GroundingError) as err:
+        compile_ddc(tmp_path, domain)
+    assert err.value.location.file.endswith("d.pl") and "no adm(action(A)):t clause" in err.value.message
+
+
+def test_grounding_that_keeps_growing_is_an_error_at_the_clause_that_grows(tmp_path, monkeypatch):
+    from symbio.compiler.ddc import ground
+
+    monkeypatch.setattr(ground, "MAX_ROUNDS", 30)   # a thousand rounds take a while
+    domain = """\
+cnt:t+1 ~ val(N) := observation(cnt) ~= N.
+cnt:t+1 ~ val(N) := cnt:t ~= N, action(wait).
+cnt:t+1 ~ val(M) := cnt:t ~= N, action(wait), M is N + 1.
+adm(action(wait)):t := true.
+reward:t ~ val(1) := true.
+"""
+    with pytest.raises(GroundingError) as err:
+        compile_ddc(tmp_path, domain, "cnt: 1\n", grounder="python")
+    assert err.value.location.line == 3 and "fixpoint" in err.value.message and "cnt = " in err.value.message
+
+
+def test_a_rank_clingo_cannot_give_falls_back_to_python_at_the_clause(tmp_path, monkeypatch):
+    # an answer of a static predicate that is not ground ("variable _R1 is not bound to a value")
+    from symbio.compiler.ddc import asp
+
+    def unbound(self, goal, env):
+        raise GroundingError("variable _R1 is not bound to a value")
+
+    monkeypatch.setattr(asp.AspGrounder, "_static_rank", unbound)
+    domain = WORLD + "q(a).\nreward:t ~ val(1) := q(X).\n"
+    compiled = compile_ddc(tmp_path, domain)
+    (note,) = [n for n in compiled.notes if "Prolog order" in n]
+    assert "d.pl:6:1:" in note and "grounded in Python" in note
+    py = compile_ddc(tmp_path, domain, grounder="python")
+    assert dumps(compiled.model) == dumps(py.model)
 
 
 def test_a_strict_equality_binds_nothing_in_clingo_as_in_prolog(tmp_path):

@@ -794,7 +794,12 @@ class AspGrounder:
             values = dict(zip(info.variables, (dec(x) for x in tup.arguments)))
             env = Env({name: from_value(v) for name, v in values.items()})
             inst = Instance(rules[rid.number], env, path, (), values)
-            found[rid.number].append((self.rank(info.path, inst, reach), inst))
+            try:
+                rank = self.rank(info.path, inst, reach)
+            except GroundingError as exc:   # a non-ground answer: Prolog's order is Python's to find
+                raise Inexact(f"the Prolog order of this clause's solutions is not clingo's ({exc.message})",
+                              inst.rule.loc) from None
+            found[rid.number].append((rank, inst))
         found = {
             rid: [Instance(i.rule, i.env, i.path, r, i.values) for r, i in sorted(pairs, key=lambda x: x[0])]
             for rid, pairs in found.items()

@@ -20,12 +20,9 @@ from .prolog.bridge import from_value, instantiate, to_value
 from .prolog.engine import Engine, Env, unify
 from .rules import (
     ADM,
-    MAXV,
     NEXT,
     PRIOR,
-    REWARD,
     STEP,
-    STOP,
     ActionTest,
     Body,
     Disj,
@@ -266,6 +263,9 @@ def head_value(inst: Instance) -> Value:
         ) from None
 
 
+MAX_ROUNDS = 1000  # of the joint clingo/Python fixpoint
+
+
 @dataclass
 class Grounding:
     """The result: reachable sets and ordered instances of every rule."""
@@ -290,10 +290,15 @@ def ground(rules: list[TimedRule], engine: Engine, observations, asp_rules: set[
     python_rules = [i for i in range(len(rules)) if i not in asp_rules]
     instances: dict[int, list[Instance]] = {}
     rounds = 0
+    growing = None  # (rule, what it added) first in the last round
     while True:
         rounds += 1
-        if rounds > 1000:  # pragma: no cover - each round adds a value or an action
-            raise GroundingError("grounding did not reach a fixpoint")
+        if rounds > MAX_ROUNDS:  # each round adds a value or an action: some rule keeps adding
+            rule, added = growing
+            raise GroundingError(
+                f"grounding did not reach a fixpoint: after {MAX_ROUNDS} rounds this clause still adds"
+                f" values ({added}); bound what it computes", rule.loc)
+        growing = None
         if asp_rules:
             # clingo computes the whole fixpoint of its rules in one go
             for rid, insts in asp.solve(rules, sorted(asp_rules), reach, py).items():
@@ -305,7 +310,9 @@ def ground(rules: list[TimedRule], engine: Engine, observations, asp_rules: set[
             insts = py.instances(rules[rid], reach)
             instances[rid] = insts
             for inst in insts:
-                _apply(inst, reach)
+                added = _apply(inst, reach)
+                if added and growing is None:
+                    growing = (rules[rid], added)
         # clingo saturated its rules on everything known before it ran; when the
         # Python rules add nothing after it, both are at the joint fixpoint
         if reach.size() == after_asp:
@@ -317,13 +324,20 @@ def ground(rules: list[TimedRule], engine: Engine, observations, asp_rules: set[
     return Grounding(reach, instances, tuple(python_rules), rounds, wanted)
 
 
-def _apply(inst: Instance, reach: Reach) -> None:
+def _apply(inst: Instance, reach: Reach) -> str | None:
+    """Add what ``inst`` makes reachable (rewards, stop and maxV add nothing); what it
+    added first, shown, or None."""
+    from ..ir.values import format_value
+
     kind = inst.rule.kind
+    added = None
     if kind in (NEXT, STEP, PRIOR):
         var = head_value(inst)
         for value in outcome_values(inst):
-            reach.add_value(var, value)
+            if reach.add_value(var, value) and added is None:
+                added = f"{format_value(var)} = {format_value(value)}"[:200]
     elif kind == ADM:
-        reach.add_action(head_value(inst))
-    elif kind in (REWARD, STOP, MAXV):
-        pass
+        action = head_value(inst)
+        if reach.add_action(action):
+            added = f"the action {format_value(action)}"[:200]
+    return added

@@ -87,7 +87,7 @@ def lower(spec: NormalisedProgram, grounding: Grounding, observations, options: 
     variables = ground_variables(ordered)
     decl = FrameDeclarations(spec.defaults, spec.undefined, generate=options.frame_axioms)
     defaults = variable_defaults(variables, spec.shifted, decl)
-    actions = ground_actions(ordered)
+    actions = ground_actions(ordered, Location(spec.sources[0]) if spec.sources else None)
     domains = MappingProxyType(
         {v: domain(v, grounding.reach, defaults) for v in variables.state + variables.interm})
     py = PythonGrounder(spec.engine)
@@ -195,11 +195,14 @@ def domain(var: Value, reach: Reach, defaults: Mapping[Value, Default]) -> tuple
     return tuple(values)
 
 
-def ground_actions(ordered: Sequence[RuleInstances]) -> GroundActions:
-    """The heads of the ``adm`` instances; an error if there is none."""
+def ground_actions(ordered: Sequence[RuleInstances], domain: Location | None = None) -> GroundActions:
+    """The heads of the ``adm`` instances; an error if there is none (at the first
+    ``adm`` clause, else at ``domain``, the domain's file)."""
     admissions: dict[Value, list[Instance]] = {}
     locs = {}
+    first = None
     for _rid, rule, insts in _of_kind(ordered, ADM):
+        first = first or rule.loc
         for inst in insts:
             a = head_value(inst)
             if a not in admissions:
@@ -207,7 +210,10 @@ def ground_actions(ordered: Sequence[RuleInstances]) -> GroundActions:
                 locs[a] = rule.loc
             admissions[a].append(inst)
     if not admissions:
-        raise GroundingError("the domain has no applicable action (no adm(action(A)):t clause ever holds)")
+        if first is None:
+            raise GroundingError("the domain has no adm(action(A)):t clause, so no action is ever applicable",
+                                 domain)
+        raise GroundingError("the domain has no applicable action (no adm(action(A)):t clause ever holds)", first)
     return GroundActions(tuple(admissions), MappingProxyType(locs),
                          MappingProxyType({a: tuple(v) for a, v in admissions.items()}))
 
