@@ -403,3 +403,29 @@ def test_a_strict_equality_binds_nothing_in_clingo_as_in_prolog(tmp_path):
         "adm(action(go)):t := true.\nreward:t ~ val(1) := true.\n"
     asp, py = both_grounders(tmp_path, domain)
     assert dumps(asp.model) == dumps(py.model)
+
+
+# --- big integers computed by the Prolog engine ------------------------------------------------
+
+
+@pytest.mark.parametrize("expr", ["10 ** 50000", "10 ** 1000000000", "7 << 100000", "2 ^ 40000",
+                                  "10 ** 4000 * 10 ** 4000 * 10 ** 4000"])
+def test_an_integer_result_past_10000_digits_is_an_error_at_the_expression(tmp_path, expr):
+    with pytest.raises(GroundingError) as err:
+        compile_ddc(tmp_path, WORLD + f"reward:t ~ val(X) := X is {expr}.\n", grounder="python")
+    assert err.value.location.line == 5 and "more than 10000 digits" in err.value.message
+
+
+def test_integer_division_of_big_integers_is_exact(tmp_path):
+    # int(a / b) went through a float: 10**20 // 3 was 33333333333333331968
+    domain = WORLD + "reward:t ~ val(1) := X is 10 ** 20 // 3, X =:= 33333333333333333333," \
+        " Y is 10 ** 20 rem 7, Y =:= 2.\n"
+    asp, py = both_grounders(tmp_path, domain)
+    assert reward_values(asp) == reward_values(py) == [1.0]
+
+
+def test_a_runaway_recursion_names_the_goal_that_started_it(tmp_path):
+    domain = WORLD + "loop(X) :- loop(X).\nloop(a).\nreward:t ~ val(1) := loop(a).\n"
+    with pytest.raises(GroundingError) as err:
+        compile_ddc(tmp_path, domain)
+    assert err.value.location.line == 7 and "recursion" in err.value.message

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 
 from ....errors import GroundingError
+from ...ir.values import MAX_INT_DIGITS, allow_int_digits
 from .engine import Env, is_ground, order_key, unify
 from .terms import Atom, Number, String, Struct, Term, Var, list_items, location, make_list, proper_list
 
@@ -23,18 +24,18 @@ TRUE_ATOM = Atom("true")
 _ARITH2 = {
     "+": lambda a, b: a + b,
     "-": lambda a, b: a - b,
-    "*": lambda a, b: a * b,
-    "//": lambda a, b: int(a / b) if isinstance(a, int) and isinstance(b, int) else _bad("//"),
+    "*": lambda a, b: _sized(a, b, a.bit_length() + b.bit_length()) * b if _ints(a, b) else a * b,
+    "//": lambda a, b: _truncated(a, b) if isinstance(a, int) and isinstance(b, int) else _bad("//"),
     "mod": lambda a, b: a % b,
-    "rem": lambda a, b: math.fmod(a, b) if isinstance(a, float) or isinstance(b, float) else a - b * int(a / b),
+    "rem": lambda a, b: math.fmod(a, b) if isinstance(a, float) or isinstance(b, float) else a - b * _truncated(a, b),
     "min": min,
     "max": max,
-    "**": lambda a, b: float(a) ** b if isinstance(a, float) or isinstance(b, float) else a**b,
-    "^": lambda a, b: a**b,
+    "**": lambda a, b: float(a) ** b if isinstance(a, float) or isinstance(b, float) else _power(a, b),
+    "^": lambda a, b: _power(a, b) if _ints(a, b) else a**b,
     "atan2": math.atan2,
     "atan": math.atan2,
     ">>": lambda a, b: a >> b,
-    "<<": lambda a, b: a << b,
+    "<<": lambda a, b: _sized(a, b, a.bit_length() + b) << b if _ints(a, b) else a << b,
     "/\\": lambda a, b: a & b,
     "\\/": lambda a, b: a | b,
     "xor": lambda a, b: a ^ b,
@@ -74,6 +75,47 @@ def _bad(op):
     raise TypeError(op)
 
 
+# Integers are exact and unbounded, but symbio prints and converts them: a result
+# past MAX_INT_DIGITS decimal digits is refused before it is computed.
+MAX_INT_BITS = int(MAX_INT_DIGITS * math.log2(10))
+
+
+class IntegerTooLarge(ArithmeticError):
+    """An integer result past MAX_INT_DIGITS digits."""
+
+
+def _ints(a, b) -> bool:
+    return isinstance(a, int) and isinstance(b, int)
+
+
+def _sized(a: int, b, bits: int) -> int:
+    """``a``, once the result of the operation (of about ``bits`` bits) is known to fit."""
+    if bits > MAX_INT_BITS:
+        raise IntegerTooLarge()
+    return a
+
+
+def _fits(r):
+    """``r``, an integer past Python's default conversion limit allowed to print."""
+    if isinstance(r, int) and r.bit_length() > 14_000:   # about 4,200 digits
+        if r.bit_length() > MAX_INT_BITS:
+            raise IntegerTooLarge()
+        allow_int_digits(MAX_INT_DIGITS)
+    return r
+
+
+def _power(a, b):
+    if isinstance(a, int) and isinstance(b, int) and b > 0 and abs(a) > 1:
+        _sized(a, b, b * (abs(a).bit_length() - 1))
+    return a**b
+
+
+def _truncated(a: int, b: int) -> int:
+    """``a / b`` rounded toward zero, exactly (int(a / b) goes through a float)."""
+    q = abs(a) // abs(b)
+    return q if (a >= 0) == (b >= 0) else -q
+
+
 def _round(a):
     """The nearest integer, halves away from zero (ISO round/1 and integer/1).
 
@@ -109,13 +151,16 @@ def evaluate(t: Term, env: Env):
                     return a // b
                 return a / b
             if len(t.args) == 2 and t.functor in _ARITH2:
-                return _ARITH2[t.functor](evaluate(t.args[0], env), evaluate(t.args[1], env))
+                return _fits(_ARITH2[t.functor](evaluate(t.args[0], env), evaluate(t.args[1], env)))
             if len(t.args) == 1 and t.functor in _ARITH1:
                 return _ARITH1[t.functor](evaluate(t.args[0], env))
             if t.functor == "." and len(t.args) == 2 and proper_list(t.args[1], env.deref) == []:
                 return evaluate(t.args[0], env)
         except ZeroDivisionError:
             raise GroundingError("division by zero", t.loc) from None
+        except IntegerTooLarge:
+            raise GroundingError(f"the integer result of {t.functor}/{len(t.args)} would have more than"
+                                 f" {MAX_INT_DIGITS} digits", t.loc) from None
         except (TypeError, ValueError, OverflowError) as exc:
             raise GroundingError(f"arithmetic error in {t.functor}/{len(t.args)}: {exc}", t.loc) from None
         raise GroundingError(f"unknown arithmetic function {t.functor}/{len(t.args)}", t.loc)

@@ -182,6 +182,11 @@ class Engine:
             raise GroundingError(
                 f"recursion too deep while solving {_short(goal)} (left recursion?)", location(goal)
             ) from None
+        except GroundingError as exc:
+            if exc.location is not None and exc.location.line:
+                raise
+            # raised at a goal of no place (a fact's body, a term built here): at the goal asked
+            raise GroundingError(exc.message, location(goal), exc.notes) from None
 
     def answers(self, goal: Term, template: Term | None = None, limit: int = MAX_SOLUTIONS) -> list[Term]:
         """The resolved template (default: the goal) of every solution, in order."""
