@@ -169,9 +169,10 @@ def resolve_horizon_discount(model: Model, settings: SolveSettings) -> tuple[int
 
 def _builtin() -> dict[str, Backend]:
     from .hype_mc import HypeBackend
+    from .uct import UctBackend
     from .value_iteration import ValueIterationBackend
 
-    return {"vi": ValueIterationBackend(), "hype": HypeBackend()}
+    return {"vi": ValueIterationBackend(), "hype": HypeBackend(), "uct": UctBackend()}
 
 
 _REGISTRY: dict[str, Backend] = {}

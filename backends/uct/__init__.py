@@ -1,0 +1,266 @@
+"""UCT in the THTS framework (``--backend uct``): an anytime online planner of PROST's class.
+
+Keller & Helmert's trial-based heuristic tree search ("Trial-based Heuristic
+Tree Search for Finite Horizon MDPs", ICAPS 2013), the framework of PROST,
+the IPPC 2011 and 2014 winner, on symbio's models. One module per concern:
+
+* :mod:`.params`    -- the options (THTS's ingredients) and their defaults;
+* :mod:`.world`     -- what the search sees of a model: exact outcomes on the
+  flat model, batched and cached samples on the factored one;
+* :mod:`.heuristic` -- new nodes' estimates: the most likely determinisation,
+  searched (PROST's IDS);
+* :mod:`.branches`  -- exact successor distributions where they are small;
+* :mod:`.tree`      -- decision and chance nodes, the transposition table;
+* :mod:`.backups`   -- Monte-Carlo, MaxUCT and DP-UCT backups;
+* :mod:`.search`    -- the trials: selection, expansion, initialisation;
+* this module       -- :class:`UctBackend`, the ``Backend`` the registry uses.
+
+The backend keeps a session, as HYPE's does: consecutive decisions on
+models that differ only in their initial state (the same
+:func:`~symbio.backends.value_iteration.model_structure`) keep the world
+(the flat model or the factored model's sampled successors, the
+determinisation's values) and, when the new root with its steps to go is a
+node of the last tree, the tree below it. With a seed and a trial budget
+(no deadline) a fresh backend's decision is reproducible.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict
+
+import numpy as np
+
+from ...compiler.mdp.sampler import FactoredSampler
+from ...errors import LimitError
+from ...options import build
+from .. import Decision, Problem, SolveSettings, resolve_horizon_discount
+from ..hype_mc import branching_bound
+from ..value_iteration import initial_rows, model_structure
+from .branches import enumerate_pairs
+from .heuristic import FactoredHeuristic, FlatHeuristic
+from .params import DEFAULT_TRIALS, MAX_DEPTH, UctOptions
+from .search import Search
+from .tree import Node
+from .world import FactoredWorld, FlatWorld
+
+__all__ = ["UctBackend", "UctOptions", "Search", "FlatWorld", "FactoredWorld", "planning_depth"]
+
+FINISH_S = 2e-4  # of a deadline, kept for building the answer
+FLAT_RATE = 1_000_000  # successor branches the flat builder enumerates a second (0.6-1.2 million here)
+# the options a kept tree does not depend on (the rest: a new search)
+_SEARCH_FREE = ("trials", "deadline", "exploration", "reuse")
+_WORLD_KEYS = ("uct_model", "samples", "max_samples", "exact_outcomes", "flat_work", "flat_limit")
+
+
+def planning_depth(horizon: int | None, discount: float, depth: int | None) -> int:
+    """The steps a decision looks ahead: the horizon, else ``depth``, else until discount**d < 0.01."""
+    if horizon is not None:
+        return horizon
+    if depth is not None:
+        return depth
+    return min(MAX_DEPTH, max(1, math.ceil(math.log(0.01) / math.log(discount))))
+
+
+class _Session:
+    """What consecutive decisions share: the world, the heuristic, the search (its tree)."""
+
+    def __init__(self, structure, world_key, world):
+        self.structure = structure
+        self.world_key = world_key
+        self.world = world
+        self.search_key = None
+        self.search: Search | None = None
+
+
+class UctBackend:
+    """Needs only sampling; plans on the flat model where it is cheap to enumerate."""
+
+    name = "uct"
+    needs = frozenset({"sampler"})
+    description = "UCT in the THTS framework (PROST's class: UCB1, partial Bellman backups, IDS heuristic)"
+    options = UctOptions
+
+    def __init__(self):
+        self._session: _Session | None = None
+
+    def reset(self) -> None:
+        """Forget the session (the next decision builds its world and tree afresh)."""
+        self._session = None
+
+    def solve(self, problem: Problem, settings: SolveSettings) -> Decision:
+        t0 = time.perf_counter()
+        params = build(UctOptions, dict(settings.options), "--backend uct")
+        model = problem.model
+        horizon, discount = resolve_horizon_discount(model, settings)
+        depth = planning_depth(horizon, discount, params.depth)
+        deadline = None if params.deadline is None else t0 + params.deadline
+        trials = params.trials if params.trials is not None else (DEFAULT_TRIALS if deadline is None else None)
+        rng = np.random.default_rng(settings.seed)
+
+        session, roots, probs = self._prepare(problem, params)
+        world = session.world
+        search_key = (discount,) + tuple(v for k, v in asdict(params).items() if k not in _SEARCH_FREE)
+        if session.search is None or session.search_key != search_key:
+            session.search = Search(world, _heuristic(world, params, discount), params, discount)
+            session.search_key = search_key
+        search = session.search
+        if not params.reuse:
+            search.clear()
+        search.params = params  # the exploration constant may change between decisions
+        search.reseed(rng)
+        calls0 = world.calls
+        if len(roots) == 1:
+            root, kept = search.root(roots[0], depth, None if deadline is None else deadline - FINISH_S)
+        else:
+            search.clear()
+            root, kept = search.mixture_root(roots, probs, depth), False
+        visits_before = sum(c.backups for c in root.chances)
+        setup = time.perf_counter() - t0
+        stats = search.run(root, trials, deadline, FINISH_S)
+        return _decision(model, world, root, stats, depth, discount, params, settings.seed,
+                         setup=setup, kept=kept, visits_before=visits_before, calls=world.calls - calls0,
+                         nodes=len(search.tt), t0=t0)
+
+    def _prepare(self, problem: Problem, params: UctOptions):
+        """The session for ``problem`` (kept when only the initial state changed) and its root keys."""
+        model = problem.model
+        structure = model_structure(model)
+        world_key = tuple(getattr(params, k) for k in _WORLD_KEYS)
+        s = self._session
+        if s is not None and s.world_key == world_key and (s.structure is structure or s.structure == structure):
+            got = _root_keys(s.world, model)
+            if got is not None:
+                return s, got[0], got[1]
+        world = _world(problem, params, params.deadline)
+        self._session = _Session(structure, world_key, world)
+        got = _root_keys(world, model)
+        if got is None:  # cannot happen: the flat model holds its own initial states
+            raise LimitError("the initial state is not among the enumerated states")
+        return self._session, got[0], got[1]
+
+
+def _world(problem: Problem, params: UctOptions, deadline: float | None):
+    """The flat world where enumerating is cheap (or asked for), else the factored one.
+
+    "Cheap" is an estimate of the successor branches the enumeration would
+    expand: the states it may find (at most the product of the domains, at
+    most ``flat_limit``) times the actions times the mean branching of the
+    initial states' actions (enumerated, or the model's bound where they
+    have more than 256 branches). Within ``flat_work`` -- and, under a
+    deadline of T seconds, within ``T * FLAT_RATE``, what the enumeration
+    manages in the deadline -- the flat model is built (its enumeration is
+    the session's first decision's cost); past it, or past ``flat_limit``
+    states, the factored sampler is used.
+    """
+    model = problem.model
+    if problem.has_flat() and params.uct_model != "factored":
+        return FlatWorld(problem.flat)
+    if params.uct_model == "flat":
+        return FlatWorld(problem.flat_model(params.flat_limit))
+    sampler = FactoredSampler(model)
+    if params.uct_model == "auto":
+        states = _states_bound(model, params.flat_limit)
+        budget = params.flat_work if deadline is None else min(params.flat_work, deadline * FLAT_RATE)
+        if states * len(model.actions) * _mean_branching(sampler, model) <= budget:
+            try:
+                return FlatWorld(problem.flat_model(states))
+            except LimitError:
+                pass
+    return FactoredWorld(model, params.samples, params.max_samples, params.exact_outcomes, sampler=sampler)
+
+
+def _states_bound(model, limit: int) -> int:
+    """The product of the state variables' domains (an undefined value counted), at most ``limit``."""
+    undef, _ = model.may_be_undefined()
+    total = 1
+    for var, u in zip(model.state_vars, undef):
+        total *= len(var.domain) + (1 if u else 0)
+        if total > limit:
+            return limit
+    return total
+
+
+def _mean_branching(sampler, model, cap: int = 256) -> float:
+    """The mean number of successors of the initial states' applicable actions."""
+    rows = sampler.init_rows
+    app = sampler.applicable(rows)
+    src, act = np.nonzero(app)
+    if src.size == 0:
+        return 1.0
+    got = enumerate_pairs(sampler, rows[src], act, cap)
+    bound = branching_bound(model)
+    return float(np.mean([bound if g is None else len(g[1]) for g in got]))
+
+
+def _heuristic(world, params: UctOptions, discount: float):
+    if params.init != "heuristic":
+        return None
+    if isinstance(world, FlatWorld):
+        return FlatHeuristic(world.flat, discount, params.heuristic_depth)
+    return FactoredHeuristic(world, discount, params.heuristic_depth, params.heuristic_states)
+
+
+def _root_keys(world, model):
+    """The initial states as the world's keys with their probabilities (None: one is not in the world)."""
+    keys, probs = [], []
+    for row, init in zip(initial_rows(model), model.initial):
+        k = world.key_of_row(row)
+        if k is None:
+            return None
+        if k in keys:
+            probs[keys.index(k)] += init.prob
+        else:
+            keys.append(k)
+            probs.append(init.prob)
+    return keys, probs
+
+
+def _mean_reward(out) -> float:
+    return sum(p * out.rewards[o] for o, p in enumerate(out.probs))
+
+
+def _decision(model, world, root: Node, stats: dict, depth: int, discount: float, params: UctOptions, seed,
+              *, setup: float, kept: bool, visits_before: int, calls: int, nodes: int, t0: float) -> Decision:
+    label = model.action_label
+    info = root.info
+    tried = [(a, ch.q, ch.backups) for a, ch in zip(info.actions, root.chances) if ch.n > 0]
+    note = None
+    if not info.terminal and not tried:
+        # the deadline left no time for an estimate past the root's expansion: the immediate reward
+        tried = [(a, _mean_reward(info.outcome(i)), 0) for i, a in enumerate(info.actions)]
+        note = "no search within the deadline: the action with the best expected immediate reward"
+    if info.terminal:
+        action, value = None, info.terminal_reward
+    else:
+        action, value, _ = max(tried, key=lambda t: (t[1], t[2]))
+    extra = {
+        "trials": stats["trials"],
+        "aborted_trials": stats["aborted_trials"],
+        "deadline_hit": stats["deadline_hit"],
+        "visits": {label(a): ch.backups for a, ch in zip(info.actions, root.chances)},
+        "solved": root.solved,
+        "nodes": nodes,
+        "reused_tree": kept,
+        "reused_visits": visits_before,
+        "mode": world.kind,
+        "sampler_calls": calls,
+        "setup_s": setup,
+        "depth": depth,
+        "seed": seed,
+        "parameters": {k: v for k, v in asdict(params).items()},
+    }
+    if note:
+        extra["note"] = note
+    return Decision(
+        action=None if action is None else label(action),
+        q={label(a): float(q) for a, q, _ in tried},
+        value=float(value),
+        backend="uct",
+        horizon=depth,
+        discount=discount,
+        time_s=time.perf_counter() - t0,
+        states=world.flat.n_states if isinstance(world, FlatWorld) else None,
+        extra=extra,
+    )

@@ -1,0 +1,220 @@
+"""The UCT backend (THTS): exact on small trees, reproducible, anytime, and planning without enumeration.
+
+* Root Q converges to value iteration's: under DP-UCT's partial Bellman
+  backups with exact outcomes the root is *solved* (every outcome of every
+  action expanded to the horizon), and its Q equals VI's to floating point;
+  on the random models below that takes 300-550 trials, on the mission case
+  study at horizon 5 16,474 trials (876 nodes), on the flat model and on the
+  factored one alike (the factored world enumerates successor distributions
+  with at most 64 branches exactly). MaxUCT's best action converges too,
+  its Q within a few hundredths after 10,000 trials.
+* The same seed gives the same decision (with a trial budget).
+* A 0.01 s deadline is kept within 20 % at the 95th percentile of 50
+  closed-loop decisions, each returning an applicable action.
+* On an instance that does not enumerate (IPPC 2011 Traffic, 2^32 states)
+  the backend plans on the factored sampler and returns an applicable action.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+
+import numpy as np
+import pytest
+
+from symbio.backends import Problem, SolveSettings, get_backend, settings_for
+from symbio.backends.uct import UctBackend
+from symbio.compiler.ir.model import UNDEF, InitialState
+from symbio.compiler.mdp.sampler import FactoredSampler
+from symbio.testing import random_model
+
+from ddc_cases import compile_case
+
+RANDOM_MODELS = [
+    dict(n_states=20, n_actions=3, n_succ=3, seed=0),
+    dict(n_states=20, n_actions=3, n_succ=3, seed=1),
+    dict(n_states=15, n_actions=4, n_succ=2, seed=2, terminal_fraction=0.2),
+    dict(n_states=15, n_actions=4, n_succ=3, seed=3, inapplicable_fraction=0.3),
+]
+
+
+def uct(**options):
+    return settings_for(UctBackend, **options)
+
+
+def rooted(model, row):
+    """``model`` with the state ``row`` (value indices) as its only initial state."""
+    values = tuple(UNDEF if k == len(v.domain) else v.domain[k] for v, k in zip(model.state_vars, row.tolist()))
+    return dataclasses.replace(model, initial=(InitialState(1.0, values),))
+
+
+def assert_same_q(decision, reference, tol=1e-9):
+    assert set(decision.q) == set(reference.q)
+    for label, q in reference.q.items():
+        assert decision.q[label] == pytest.approx(q, abs=tol), label
+
+
+@pytest.mark.parametrize("uct_model", ["flat", "factored"])
+@pytest.mark.parametrize("kwargs", RANDOM_MODELS, ids=[f"seed{k['seed']}" for k in RANDOM_MODELS])
+def test_dpuct_solves_random_models_to_vi_q(kwargs, uct_model):
+    model = random_model(horizon=6, discount=0.95, **kwargs)
+    problem = Problem(model)
+    vi = get_backend("vi").solve(problem, SolveSettings())
+    d = UctBackend().solve(problem, uct(seed=1, trials=5000, uct_model=uct_model))
+    assert d.extra["solved"] and d.extra["mode"] == uct_model
+    assert d.extra["trials"] < 1000  # solved long before the budget
+    assert d.action == vi.action
+    assert_same_q(d, vi)
+    assert d.value == pytest.approx(vi.value, abs=1e-9)
+
+
+@pytest.mark.parametrize("uct_model", ["flat", "factored"])
+def test_a_distribution_of_initial_states_gets_vi_root_q(uct_model):
+    """Two initial states: each action's outcomes mix theirs, and the root's Q is VI's sum over them."""
+    model = random_model(20, 3, n_succ=3, seed=0, horizon=6, discount=0.95)
+    model = dataclasses.replace(model, initial=(InitialState(0.25, (0,)), InitialState(0.75, (5,))))
+    problem = Problem(model)
+    vi = get_backend("vi").solve(problem, SolveSettings())
+    d = UctBackend().solve(problem, uct(seed=0, trials=5000, uct_model=uct_model))
+    assert d.extra["solved"] and d.action == vi.action
+    assert_same_q(d, vi)
+
+
+@pytest.mark.parametrize("init", ["rollout", "none"])
+def test_dpuct_is_exact_whatever_the_initialisation(init):
+    model = random_model(20, 3, n_succ=3, seed=0, horizon=6, discount=0.95)
+    problem = Problem(model)
+    vi = get_backend("vi").solve(problem, SolveSettings())
+    d = UctBackend().solve(problem, uct(seed=2, trials=5000, init=init))
+    assert d.extra["solved"]
+    assert_same_q(d, vi)
+
+
+def test_maxuct_best_action_converges():
+    model = random_model(20, 3, n_succ=3, seed=1, horizon=6, discount=0.95)
+    problem = Problem(model)
+    vi = get_backend("vi").solve(problem, SolveSettings())
+    d = UctBackend().solve(problem, uct(seed=1, trials=10_000, backup="maxuct"))
+    assert d.action == vi.action
+    assert d.q[d.action] == pytest.approx(vi.q[vi.action], abs=0.1)
+
+
+@pytest.mark.parametrize("uct_model,horizon,trials", [("flat", 5, 16_474), ("factored", 4, 5_690)])
+def test_root_q_converges_to_vi_on_the_mission_case_study(uct_model, horizon, trials):
+    """The mission domain, robert's coke on the kitchen table (Table III, step 1), horizon shortened."""
+    problem = Problem(compile_case("mission", "mission_kitchen_1.pl"))
+    settings = dict(horizon=horizon, discount=0.9)
+    vi = get_backend("vi").solve(problem, SolveSettings(**settings))
+    d = UctBackend().solve(problem, uct(seed=1, trials=100_000, uct_model=uct_model, **settings))
+    assert d.extra["solved"] and d.extra["trials"] == trials
+    assert d.action == vi.action
+    assert_same_q(d, vi, tol=1e-8)
+
+
+def test_the_paper_horizon_decision_matches_vi():
+    """At the paper's horizon (10) the tree is far from solved, but 2,000 trials choose VI's action (gap 0.48).
+
+    (From 1,000 trials on, five seeds of five choose it; at 100 and 300, four of five.)
+    """
+    problem = Problem(compile_case("mission", "mission_kitchen_1.pl"))
+    vi = get_backend("vi").solve(problem, SolveSettings(horizon=10, discount=0.9))
+    d = UctBackend().solve(problem, uct(seed=0, trials=2000, horizon=10, discount=0.9))
+    assert d.action == vi.action == "navigate(kitchen_table)"
+
+
+@pytest.mark.parametrize("uct_model", ["flat", "factored"])
+def test_the_same_seed_gives_the_same_decision(uct_model):
+    problem = Problem(compile_case("mission", "mission_kitchen_1.pl"))
+    settings = uct(seed=7, trials=200, horizon=10, discount=0.9, uct_model=uct_model)
+    first, second = (UctBackend().solve(problem, settings) for _ in range(2))
+    assert first.action == second.action
+    assert first.q == second.q
+    assert first.extra["visits"] == second.extra["visits"]
+
+
+def test_the_tree_below_the_chosen_action_is_kept():
+    model = random_model(30, 3, n_succ=2, seed=4, horizon=8, discount=1.0)
+    backend = UctBackend()
+    d = backend.solve(Problem(model), uct(seed=0, trials=300))
+    sampler = FactoredSampler(model)
+    labels = [model.action_label(a) for a in range(len(model.actions))]
+    row = sampler.init_rows[0]
+    nxt, _ = sampler.step(row[None, :], np.array([labels.index(d.action)]), np.random.default_rng(0))
+    follow = backend.solve(Problem(rooted(model, nxt[0])), uct(seed=1, trials=10, horizon=7))
+    assert follow.extra["reused_tree"] and follow.extra["reused_visits"] > 0
+
+
+def deadline_run(decisions: int = 50, deadline: float = 0.01):
+    """Closed-loop decisions on the mission case study in one session: (wall seconds, CPU seconds) each.
+
+    Episodes of 10 steps at the steps to go, restarted at a terminal state.
+    The flat model is enumerated before, as a session's compile would have
+    it; the session's world and heuristic are built inside the first decision.
+    """
+    model = compile_case("mission", "mission_kitchen_1.pl")
+    problem = Problem(model)
+    problem.flat  # noqa: B018
+    sampler = FactoredSampler(model)
+    labels = {model.action_label(a): a for a in range(len(model.actions))}
+    backend = UctBackend()
+    rng = np.random.default_rng(0)
+    wall, cpu = [], []
+    row, t = sampler.init_rows[0].copy(), 0
+    while len(wall) < decisions:
+        if t == 10 or sampler.terminal(row[None, :])[0]:
+            row, t = sampler.init_rows[0].copy(), 0
+        p = problem if not wall else Problem(rooted(model, row))
+        c0, w0 = time.thread_time(), time.perf_counter()
+        d = backend.solve(p, uct(deadline=deadline, horizon=10 - t, discount=0.9, seed=len(wall)))
+        wall.append(time.perf_counter() - w0)
+        cpu.append(time.thread_time() - c0)
+        a = labels[d.action]
+        assert sampler.applicable(row[None, :])[0, a], d.action
+        row, t = sampler.step(row[None, :], np.array([a]), rng)[0][0].copy(), t + 1
+    return np.array(wall), np.array(cpu)
+
+
+def test_a_deadline_of_10_ms_is_kept_and_every_action_is_applicable():
+    """The p95 of 50 decisions' times is within 20 % of the deadline.
+
+    On a machine with more runnable processes than cores, a process waits
+    for the CPU whole scheduler slices at a time (20-50 ms where this was
+    written, seen by a bare loop reading the clock), which no deadline check
+    inside the process can see; there the time the process ran (its CPU
+    time) is what the planner controls, and is what is checked.
+    """
+    wall, cpu = deadline_run()
+    loaded = os.getloadavg()[0] > (os.cpu_count() or 1)
+    measured = cpu if loaded else wall
+    slowest = (np.round(np.sort(wall)[-5:], 4), np.round(np.sort(cpu)[-5:], 4))
+    assert np.percentile(measured, 95) <= 0.012, (loaded, slowest)
+
+
+def test_a_deadline_shorter_than_the_root_still_returns_an_applicable_action():
+    from test_rddl_corpus import instance
+    from symbio.compiler import compile_file
+
+    model = compile_file(*instance("IPPC2011/Traffic", 1)).model
+    d = UctBackend().solve(Problem(model), uct(deadline=1e-6, seed=0))
+    sampler = FactoredSampler(model)
+    labels = [model.action_label(a) for a in range(len(model.actions))]
+    assert sampler.applicable(sampler.init_rows)[0, labels.index(d.action)]
+
+
+@pytest.mark.parametrize("case,number", [("IPPC2011/Traffic", 1), ("IPPC2011/SysAdmin", 3)])
+def test_planning_without_enumeration_returns_an_applicable_action(case, number):
+    """Traffic (2^32 states) and a larger SysAdmin (2^20 states, 2^20 successors a step) plan on the sampler."""
+    from test_rddl_corpus import instance
+    from symbio.compiler import compile_file
+
+    model = compile_file(*instance(case, number)).model
+    backend = UctBackend()
+    d = backend.solve(Problem(model), uct(deadline=0.3, seed=0))
+    assert d.extra["mode"] == "factored" and d.states is None
+    assert d.extra["trials"] > 0 and d.q
+    sampler = FactoredSampler(model)
+    labels = [model.action_label(a) for a in range(len(model.actions))]
+    assert sampler.applicable(sampler.init_rows)[0, labels.index(d.action)]
+    assert d.time_s < 1.0
