@@ -98,7 +98,7 @@ class DomainSession:
                 self._start_observations = {to_text(o.key): to_text(o.value) for o in read_observations(spec.start)}
         self.state = self.model.initial[0].values
         self.step = 0
-        self._samplers: dict[int, FactoredSampler] = {}
+        self._sampler: FactoredSampler | None = None  # of the current model only
 
     # --- compiling ------------------------------------------------------------------
 
@@ -228,9 +228,9 @@ class DomainSession:
         return solve(self.backend, Problem(model, self.max_states), settings)
 
     def sampler(self) -> FactoredSampler:
-        s = self._samplers.get(id(self.model))
+        s = self._sampler
         if s is None or s.model is not self.model:
-            s = self._samplers[id(self.model)] = FactoredSampler(self.model)
+            s = self._sampler = FactoredSampler(self.model)
         return s
 
     def rows(self, values=None) -> np.ndarray:

@@ -68,15 +68,21 @@ class Uniforms:
         return float(u)
 
 
-_FLAT_KERNELS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+# Kernels in use, by their flat model's id, held weakly: a kernel holds its flat
+# model, so a cache keyed by the flat model itself would keep both alive forever
+# (a session that meets new flat models grew ~1 MiB a step). The last kernel is
+# held strongly, so fresh planners on one problem (compare's seeds) share it.
+_FLAT_KERNELS: "weakref.WeakValueDictionary" = weakref.WeakValueDictionary()
+_LAST_KERNEL: list = [None]
 
 
 def flat_kernel(flat: FlatModel) -> "FlatKernel":
-    """The kernel of a flat model, built once per flat model (it only reads it)."""
-    k = _FLAT_KERNELS.get(flat)
-    if k is None:
+    """The kernel of a flat model, built once while it is in use (it only reads the model)."""
+    k = _FLAT_KERNELS.get(id(flat))
+    if k is None or k.flat is not flat:
         k = FlatKernel(flat)
-        _FLAT_KERNELS[flat] = k
+        _FLAT_KERNELS[id(flat)] = k
+    _LAST_KERNEL[0] = k
     return k
 
 
