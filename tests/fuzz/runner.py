@@ -1,0 +1,534 @@
+"""Run fuzz cases as ``symbio`` subprocesses, bounded in time and memory, and classify each run.
+
+Every case runs the installed ``symbio`` command in its own directory, in its
+own session, under ``RLIMIT_AS`` (an address-space cap) and a wall-clock
+timeout. A run is one of:
+
+``ok``         exit 0 (and, where the case knows the answer, the right one; strict JSON with ``--json``)
+``located``    a documented exit 2-7 whose error line starts ``file:line:col:``, ``file:line:`` or
+               ``file:`` with one of the run's input files, or a usage error naming an input or an option
+and the failures, each of which fails the suite:
+``traceback``  "Traceback" on stderr
+``internal``   exit 1 ("internal error: ...")
+``timeout``    still running at the time limit (killed)
+``memory``     a MemoryError / bad_alloc / allocation failure under the cap, or killed by the kernel
+``unlocated``  exit 2-7 whose error names no input
+``silent``     exit 0 where the case knows better (a refusal was due, a wrong value, non-JSON output)
+``crash``      killed by a signal, or an exit code outside the README's table
+
+``python -m tests.fuzz.runner`` (from the repository) runs a sample;
+``--long --cases 10000`` the long mode. See ``tests/fuzz/README.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import random
+import re
+import resource
+import shlex
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from collections import Counter, defaultdict
+from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+from dataclasses import asdict, dataclass, replace
+
+try:
+    from . import mutants
+except ImportError:  # run as a script: python tests/fuzz/runner.py
+    import mutants
+
+CLASSES = ("ok", "located", "traceback", "internal", "timeout", "memory", "unlocated", "silent", "crash")
+PASSING = frozenset(("ok", "located"))
+FAILURES = tuple(c for c in CLASSES if c not in PASSING)
+GIB = 1 << 30
+CI_TIMEOUT, LONG_TIMEOUT, MEMORY_CAP = 20.0, 30.0, 2 * GIB
+REGRESSIONS = os.path.join(mutants.REPO, "tests", "data", "fuzz")
+
+MEMORY_RE = re.compile(r"MemoryError|bad_alloc|Cannot allocate memory|Unable to allocate|can't start new thread|"
+                       r"out of memory", re.IGNORECASE)
+LOCATION_RE = re.compile(r"^(?P<file>[^\s:][^:]*?)(?::(?P<line>\d+))?(?::(?P<col>\d+))?: ")
+FILE_OPTIONS = {"--observations", "--json", "--output", "--log"}  # naming these says nothing about the fault
+WARNING_RE = re.compile(r"(^|: )warning: ")
+EXCEPTION_RE = re.compile(r"\b([A-Z][A-Za-z]*(?:Error|Exception|Exit|Interrupt|Iteration))\b")
+
+
+@dataclass(frozen=True)
+class Result:
+    """One run's outcome, and how to run it again."""
+
+    id: str
+    kind: str
+    mutation: str
+    cls: str
+    key: str  # the failure's dedup key: its class and normalised error line
+    returncode: int | None
+    seconds: float
+    command: str  # the reproduction, a shell line
+    case_dir: str  # kept for a failure: the input, case.json, stderr.txt
+    stderr_head: str
+    size: int  # bytes of the input
+    error: str = ""  # the error line (stderr can open with hundreds of warnings)
+
+    @property
+    def failed(self) -> bool:
+        return self.cls not in PASSING
+
+
+def symbio_command() -> list[str]:
+    """The installed ``symbio`` console script (the venv's, beside this interpreter)."""
+    here = shutil.which("symbio", path=os.path.dirname(sys.executable)) or shutil.which("symbio")
+    return [here] if here else [sys.executable, "-m", "symbio.cli"]
+
+
+def prepare(root: str, ctx: mutants.Context | None = None) -> mutants.Context:
+    """Generate the IR JSON files (``symbio compile -o``) under ``root/ir`` once; a context that has them."""
+    ctx = ctx or mutants.default_context()
+    ir_dir = os.path.join(root, "ir")
+    os.makedirs(ir_dir, exist_ok=True)
+    for name, args in mutants.IR_SOURCES.items():
+        path = os.path.join(ir_dir, name)
+        if not os.path.exists(path):
+            argv = symbio_command() + [ctx.expand(a) for a in args] + ["-o", path]
+            subprocess.run(argv, check=True, capture_output=True, timeout=300)
+    return replace(ctx, ir_dir=ir_dir)
+
+
+def materialize(case: mutants.Case, ctx: mutants.Context, case_dir: str) -> list[str]:
+    """Write the case's files into ``case_dir``; its ``symbio`` arguments with the paths filled in."""
+    os.makedirs(case_dir, exist_ok=True)
+    for template in case.companions:
+        src = ctx.expand(template)
+        shutil.copy(src, os.path.join(case_dir, os.path.basename(src)))
+    for name, data in case.extras:
+        with open(os.path.join(case_dir, name), "wb") as fh:
+            fh.write(data)
+    path = os.path.join(case_dir, case.name) if case.name else ""
+    if case.special == "fifo":
+        if os.path.lexists(path):
+            os.unlink(path)
+        os.mkfifo(path)
+    elif case.special:
+        what, size = case.special.split(":")
+        chunk = bytes(1 << 20) if what == "zeros" else random.Random(case.id).randbytes(1 << 20)
+        with open(path, "wb") as fh:
+            for _ in range(int(size) // len(chunk)):
+                fh.write(chunk)
+    elif path:
+        with open(path, "wb") as fh:
+            fh.write(case.content)
+    return [ctx.expand(a, input=path, dir=case_dir) for a in case.argv]
+
+
+def _limits(mem_cap: int):
+    def apply():  # in the child, before exec
+        resource.setrlimit(resource.RLIMIT_AS, (mem_cap, mem_cap))
+        resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
+        resource.setrlimit(resource.RLIMIT_FSIZE, (GIB, GIB))
+    return apply
+
+
+def input_files(argv: list[str], case_dir: str) -> set[str]:
+    """Real paths of what a run reads: its case directory's files, argv's files, and their neighbours (includes).
+
+    An IR JSON file's ``sources`` count too: its nodes keep the clause they came from, and errors name it.
+    """
+    found = set()
+    for name in os.listdir(case_dir):
+        found.add(os.path.realpath(os.path.join(case_dir, name)))
+    paths = [a for a in argv if os.path.isabs(a) and os.path.isfile(a)]
+    for arg in list(paths):
+        if arg.endswith(".json") and os.path.getsize(arg) < 50_000_000:
+            paths += _ir_sources(arg)
+    for path in paths:
+        found.add(os.path.realpath(path))
+        if path.endswith(".pl") and os.path.isdir(os.path.dirname(path)):
+            folder = os.path.dirname(path)
+            found.update(os.path.realpath(os.path.join(folder, f)) for f in os.listdir(folder))
+    return found
+
+
+def _ir_sources(path: str) -> list[str]:
+    """The files an IR JSON file says it was compiled from: its nodes point back at their clauses."""
+    try:
+        with open(path, encoding="utf-8") as fh:
+            sources = json.load(fh).get("sources")
+    except (ValueError, OSError, RecursionError, AttributeError):
+        return []
+    return [s for s in sources if isinstance(s, str) and os.path.isfile(s)] if isinstance(sources, list) else []
+
+
+def error_line(stderr: str) -> str:
+    """The line that says what went wrong: click's ``Error:``, else the first that is no warning or note."""
+    lines = [line for line in stderr.splitlines() if line.strip()]
+    for line in lines:
+        if line.startswith("Error:"):
+            return line
+    for line in lines:
+        if not line[0].isspace() and not WARNING_RE.search(line[:300]) and not line.startswith(("Usage:", "Try ")):
+            return line
+    return lines[0] if lines else ""
+
+
+def is_located(line: str, inputs: set[str], cwd: str, argv: list[str]) -> bool:
+    m = LOCATION_RE.match(line)
+    if m and os.path.realpath(os.path.join(cwd, m.group("file"))) in inputs:
+        return True
+    if any(re.search(re.escape(a) + r"\b", line) for a in argv if a.startswith("--") and a not in FILE_OPTIONS):
+        return True  # the error is in a setting: it names the option, which is where the user looks
+    if line.startswith(("Error:", "usage error:")):  # a usage error: it must name the path or argument at fault
+        named = [a for a in argv if os.path.isabs(a)] + [os.path.basename(a) for a in argv if os.path.isabs(a)]
+        return any(a in line for a in named) or bool(re.search(r"'(--[\w-]+|[A-Z]+)'", line))
+    return False
+
+
+def normalise(text: str) -> str:
+    """An error line with its particulars (quoted text, paths, numbers) blanked, for deduplication."""
+    text = text[:2000]
+    text = re.sub(r"'[^']*'|`[^`]*`|\"[^\"]*\"", "Q", text)
+    text = re.sub(r"(?:[\w.+-]*/)+[\w.+-]+", "PATH", text)
+    text = re.sub(r"\d+(?:\.\d+)?(?:e[+-]?\d+)?", "N", text)
+    for _ in range(50):  # a term or a JSON value quoted in the message: one X however deep
+        text, n = re.subn(r"\[[^\[\]{}()]*\]|\{[^\[\]{}()]*\}|\([^\[\]{}()]*\)", "X", text)
+        if not n:
+            break
+    text = re.sub(r"[\[{(]+.*", "X", text)  # what is left open (a truncated message)
+    text = re.sub(r"\w+X|X(?:[ ,]*X)+", "X", text)
+    return re.sub(r"\s+", " ", text).strip()[:120]
+
+
+def _strict_json(text: str):
+    def reject(constant):
+        raise ValueError(f"{constant} is not JSON")
+    return json.loads(text, parse_constant=reject)
+
+
+def classify(case: mutants.Case, argv: list[str], returncode: int | None, stdout: str, stderr: str,
+             timed_out: bool, cwd: str) -> tuple[str, str]:
+    """(class, dedup key) of one run."""
+    if timed_out:
+        return "timeout", timeout_key(case.id, case.kind, case.mutation)
+    if returncode == 0:
+        return _check_ok(case, argv, stdout, stderr, cwd)
+    if MEMORY_RE.search(stderr):
+        cls = "memory"
+    elif "Traceback (most recent call last)" in stderr:
+        cls = "traceback"
+    elif returncode == 1:
+        cls = "internal"
+    elif returncode is not None and returncode < 0:
+        if returncode == -signal.SIGKILL:  # nobody but the kernel's OOM killer sends it (our timeout is above)
+            return "memory", "memory: killed (SIGKILL)"
+        return "crash", f"crash: {signal.Signals(-returncode).name}"
+    elif returncode not in range(2, 8):
+        return "crash", f"crash: exit {returncode}"
+    elif is_located(error_line(stderr), input_files(argv, cwd), cwd, argv):
+        return "located", ""
+    else:
+        cls = "unlocated"
+    return cls, failure_key(cls, stderr, returncode, case.kind)
+
+
+def timeout_key(case_id: str, kind: str, mutation: str) -> str:
+    """A hang says nothing on stderr: the mutation names it (a snippet or a rewrite by its text)."""
+    if case_id.startswith("h-"):
+        return f"timeout ({reader_of(kind)}): {case_id}"
+    ops = []
+    for op in mutation.split(" + "):
+        name = op.split("(")[0]
+        if name == "snippet":
+            name += " " + op.split(": ", 1)[-1].rstrip(")")
+        elif name == "rewrite":
+            name = op
+        ops.append(name)
+    return f"timeout ({reader_of(kind)}): " + " + ".join(ops)
+
+
+def reader_of(kind: str) -> str:
+    """The input kind as far as the code that reads it goes (an IPPC file is RDDL, an included file DDC)."""
+    return {"ippc-domain": "rddl-domain", "ippc-instance": "rddl-instance", "ddc-include": "ddc-domain"}.get(kind, kind)
+
+
+def failure_key(cls: str, stderr: str, returncode: int | None, kind: str) -> str:
+    """What makes two failures the same: the class, the reader, the error line's message (a traceback's exception).
+
+    The message loses its particulars (``normalise``) and, for an unlocated error, what follows its first
+    clause, so "unknown expression tag 'x'" and "unknown expression tag None" are one failure.
+    """
+    line = error_line(stderr)
+    if cls == "traceback":
+        line = ([x for x in stderr.splitlines() if EXCEPTION_RE.match(x)] or [line])[-1]
+    text = re.sub(r"(?<![\w-])(?:-?N|Q|None|null|true|false|True|False)(?![\w-])", "X", normalise(line))
+    text = re.sub(r"^\S+?(?::X)*: (?=[\w ]*error: |limit exceeded: )", "", text)  # a location, not an input's
+    parts = text.split(": ")
+    text = ": ".join(parts[:2] if cls == "unlocated" else parts[:3])
+    where = f"exit {returncode}, " if cls == "unlocated" else ""
+    return f"{cls} ({where}{reader_of(kind)}): {text}"
+
+
+def _check_ok(case, argv, stdout, stderr, cwd) -> tuple[str, str]:
+    data = None
+    if "--json" in argv:
+        try:
+            data = _strict_json(stdout)
+        except ValueError as exc:
+            return "silent", f"silent: exit 0 with output that is not strict JSON ({normalise(str(exc))})"
+    if not case.expect:
+        return "ok", ""
+    what = case.expect[0]
+    if what == "error":
+        return "silent", f"silent: {case.id}: exit 0 where an error was due ({case.mutation})"
+    if what == "min_value":
+        value = data.get("value") if isinstance(data, dict) else None
+        if not isinstance(value, (int, float)) or value < case.expect[1]:
+            return "silent", f"silent: {case.id}: value {value}, at least {case.expect[1]:g} due ({case.mutation})"
+    if what == "warns":
+        inputs = input_files(argv, cwd)
+        warnings = [re.sub(r"^warning: ", "", x) for x in stderr.splitlines() if WARNING_RE.search(x)]
+        if not any(is_located(x, inputs, cwd, argv) for x in warnings):  # file:line: warning: or warning: file:line:
+            return "silent", f"silent: {case.id}: exit 0 without a located warning ({case.mutation})"
+    return "ok", ""
+
+
+def reproduction(argv: list[str], case_dir: str, mem_cap: int) -> str:
+    return f"(ulimit -v {mem_cap // 1024}; cd {shlex.quote(case_dir)} && {shlex.join(['symbio'] + argv)})"
+
+
+def run_case(case: mutants.Case, ctx: mutants.Context, root: str, timeout: float = CI_TIMEOUT,
+             mem_cap: int = MEMORY_CAP, keep: bool = False) -> Result:
+    """Run one case in ``root/<id>``; the directory stays when the run failed (or ``keep``)."""
+    case_dir = os.path.join(root, case.id)
+    if os.path.exists(case_dir):
+        shutil.rmtree(case_dir)
+    argv = materialize(case, ctx, case_dir)
+    env = {k: v for k, v in os.environ.items() if k != "SYMBIO_DEBUG"}
+    start = time.monotonic()
+    proc = subprocess.Popen(symbio_command() + argv, cwd=case_dir, stdin=subprocess.DEVNULL,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
+                            preexec_fn=_limits(mem_cap), start_new_session=True)
+    timed_out = False
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        timed_out = True
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        out, err = proc.communicate()
+    seconds = time.monotonic() - start
+    stdout, stderr = out.decode("utf-8", "replace"), err.decode("utf-8", "replace")
+    cls, key = classify(case, argv, proc.returncode, stdout, stderr, timed_out, case_dir)
+    head = "\n".join(stderr.splitlines()[:8])[:1500]
+    size = int(case.special.split(":")[1]) if ":" in case.special else len(case.content)
+    result = Result(case.id, case.kind, case.mutation, cls, key, None if timed_out else proc.returncode,
+                    round(seconds, 2), reproduction(argv, case_dir, mem_cap), case_dir, head, size,
+                    error_line(stderr)[:400])
+    if result.failed or keep:
+        if case.special and os.path.exists(os.path.join(case_dir, case.name)):
+            os.unlink(os.path.join(case_dir, case.name))  # a FIFO or hundreds of MiB: case.json remakes it
+        case.save(case_dir)
+        with open(os.path.join(case_dir, "stderr.txt"), "w", encoding="utf-8") as fh:
+            fh.write(stderr[:100_000])
+        with open(os.path.join(case_dir, "command.txt"), "w", encoding="utf-8") as fh:
+            fh.write(result.command + "\n")
+    else:
+        shutil.rmtree(case_dir, ignore_errors=True)
+    return result
+
+
+def run_all(cases, ctx: mutants.Context, root: str, *, workers: int = 2, timeout: float = CI_TIMEOUT,
+            mem_cap: int = MEMORY_CAP, keep: bool = False, on_result=None) -> list[Result]:
+    """Run ``cases`` (any iterable: made as they are needed) on ``workers`` threads, each driving a subprocess."""
+    results: list[tuple[int, Result]] = []
+    with ThreadPoolExecutor(workers) as pool:
+        pending = {}
+
+        def collect(futures):
+            for fut in futures:
+                results.append((pending.pop(fut), fut.result()))
+                if on_result:
+                    on_result(results[-1][1])
+
+        for order, case in enumerate(cases):
+            pending[pool.submit(run_case, case, ctx, root, timeout, mem_cap, keep)] = order
+            if len(pending) >= 2 * workers:
+                collect(wait(pending, return_when=FIRST_COMPLETED).done)
+        while pending:
+            collect(wait(pending, return_when=FIRST_COMPLETED).done)
+    return [r for _, r in sorted(results, key=lambda t: t[0])]
+
+
+def distinct_failures(results: list[Result]) -> dict[str, list[Result]]:
+    """The failures grouped by key, smallest input first in each group."""
+    groups: dict[str, list[Result]] = defaultdict(list)
+    for r in results:
+        if r.failed:
+            groups[r.key].append(r)
+    return {k: sorted(v, key=lambda r: (r.size, r.id)) for k, v in sorted(groups.items())}
+
+
+def describe(r: Result) -> str:
+    """A failure as the test prints it: what, how to run it again, and the first lines of stderr."""
+    stderr = "\n".join("      " + line for line in r.stderr_head.splitlines()) or "      (nothing on stderr)"
+    return (f"[{r.cls}] {r.id} ({r.kind}: {r.mutation[:120]}), exit {r.returncode}, {r.seconds:.1f} s\n"
+            f"    input: {r.case_dir}\n    rerun: {r.command}\n{stderr}")
+
+
+def summary(results: list[Result]) -> str:
+    """Counts per class, per input kind, and the distinct failures."""
+    counts = Counter(r.cls for r in results)
+    lines = [f"{len(results)} cases: " + ", ".join(f"{c} {counts[c]}" for c in CLASSES),
+             f"failures {sum(counts[c] for c in FAILURES)}", ""]
+    kinds = sorted({r.kind for r in results})
+    header = f"{'kind':<15}" + "".join(f"{c:>10}" for c in CLASSES) + f"{'total':>8}"
+    lines += [header]
+    by_kind = Counter((r.kind, r.cls) for r in results)
+    for kind in kinds:
+        row = [by_kind[kind, c] for c in CLASSES]
+        lines.append(f"{kind:<15}" + "".join(f"{n:>10}" for n in row) + f"{sum(row):>8}")
+    slow = sorted(results, key=lambda r: -r.seconds)[:3]
+    lines += ["", "slowest: " + ", ".join(f"{r.id} {r.seconds:.1f} s ({r.cls})" for r in slow), ""]
+    groups = distinct_failures(results)
+    lines.append(f"{len(groups)} distinct failures:")
+    for key, group in groups.items():
+        r = group[0]
+        lines.append(f"  {len(group):>4} x {key}\n         e.g. {r.id} ({r.mutation[:90]})\n         {r.command}")
+    hostile = [r for r in results if r.id.startswith("h-")]
+    if hostile:
+        lines += ["", "hand-made cases:"] + [f"  {r.id:<28} {r.cls:<10} exit {r.returncode} {r.seconds:6.1f} s"
+                                             for r in hostile]
+    return "\n".join(lines)
+
+
+def load_results(out: str) -> list[Result]:
+    """The results of an earlier run (``OUT/results.jsonl``), failures re-keyed from their kept stderr."""
+    results = []
+    with open(os.path.join(out, "results.jsonl"), encoding="utf-8") as fh:
+        for line in fh:
+            data = json.loads(line)
+            r = Result(**data)
+            stderr_file = os.path.join(r.case_dir, "stderr.txt")
+            if r.cls == "timeout":
+                r = replace(r, key=timeout_key(r.id, r.kind, r.mutation))
+            elif r.cls in ("memory", "traceback", "internal", "unlocated") and os.path.exists(stderr_file):
+                with open(stderr_file, encoding="utf-8") as err:
+                    stderr = err.read()
+                r = replace(r, key=failure_key(r.cls, stderr, r.returncode, r.kind), error=error_line(stderr)[:400])
+            results.append(r)
+    return results
+
+
+def save_regressions(results: list[Result], dest: str = REGRESSIONS) -> list[str]:
+    """One regression case per distinct failure (its smallest input) as ``dest/<nn>-<slug>/``."""
+    os.makedirs(dest, exist_ok=True)
+    taken = {d for d in os.listdir(dest) if os.path.isdir(os.path.join(dest, d))}
+    number = len(taken)
+    made = []
+    for key, group in distinct_failures(results).items():
+        r = group[0]
+        number += 1
+        slug = re.sub(r"[^a-z0-9]+", "-", f"{r.cls} {r.kind}".lower()).strip("-")
+        path = os.path.join(dest, f"{number:02d}-{slug}")
+        case = mutants.Case.from_dir(r.case_dir)
+        case.save(path, found={"class": r.cls, "key": key, "exit": r.returncode, "seconds": r.seconds,
+                               "stderr": r.stderr_head.splitlines()[:3]})
+        made.append(path)
+    return made
+
+
+def regression_cases(dest: str = REGRESSIONS) -> list[str]:
+    """The directories of the kept regression cases, in order."""
+    if not os.path.isdir(dest):
+        return []
+    return sorted(os.path.join(dest, d) for d in os.listdir(dest) if os.path.exists(os.path.join(dest, d, "case.json")))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m tests.fuzz.runner", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--long", action="store_true", help=f"the long mode: {LONG_TIMEOUT:g} s per run, hand-made "
+                                                        "cases included, 2000 cases unless --cases")
+    ap.add_argument("--cases", type=int, help="mutants to run (default 40; 2000 with --long)")
+    ap.add_argument("--seed", type=int, default=14)
+    ap.add_argument("--start", type=int, default=0, help="the index of the first mutant")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--timeout", type=float, help=f"seconds per run (default {CI_TIMEOUT:g}; {LONG_TIMEOUT:g} "
+                                                  "with --long)")
+    ap.add_argument("--mem-cap", type=float, default=MEMORY_CAP / GIB, help="address-space cap per run, GiB")
+    ap.add_argument("--kinds", help="only these input kinds (comma-separated)")
+    ap.add_argument("--hostile", choices=("yes", "no", "only"), help="hand-made cases (default: yes with --long)")
+    ap.add_argument("--regressions", action="store_true", help="run the cases of tests/data/fuzz instead")
+    ap.add_argument("--baseline", action="store_true", help="run every shipped input unchanged instead")
+    ap.add_argument("--out", help="where the cases run and failures stay (default: a new temporary directory)")
+    ap.add_argument("--save-regressions", metavar="DIR", help="keep one case per distinct failure in DIR")
+    ap.add_argument("--report", metavar="OUT", help="summarise an earlier run's OUT/results.jsonl instead of running")
+    args = ap.parse_args(argv)
+    if args.report:
+        results = load_results(args.report)
+        print(summary(results))
+        if args.save_regressions:
+            for path in save_regressions(results, args.save_regressions):
+                print("kept", path)
+        return 1 if any(r.failed for r in results) else 0
+
+    out = args.out or tempfile.mkdtemp(prefix="symbio-fuzz-")
+    os.makedirs(out, exist_ok=True)
+    timeout = args.timeout or (LONG_TIMEOUT if args.long else CI_TIMEOUT)
+    n = args.cases if args.cases is not None else (2000 if args.long else 40)
+    hostile = args.hostile or ("yes" if args.long else "no")
+    ctx = prepare(out)
+    kinds = set(args.kinds.split(",")) if args.kinds else None
+
+    def cases():
+        if args.regressions:
+            yield from (mutants.Case.from_dir(d) for d in regression_cases())
+            return
+        if args.baseline:
+            yield from mutants.baseline_cases(ctx)
+            return
+        if hostile != "no":
+            yield from (c for c in mutants.hostile_cases(ctx) if not kinds or c.kind in kinds)
+        if hostile != "only":
+            pool = [b for b in mutants.bases(ctx) if not kinds or b.kind in kinds]
+            for i in range(args.start, args.start + n):
+                yield mutants.case(ctx, args.seed, i, pool)
+
+    log = open(os.path.join(out, "results.jsonl"), "a", encoding="utf-8")
+    done = Counter()
+    started = time.monotonic()
+
+    def progress(r: Result):
+        done[r.cls] += 1
+        log.write(json.dumps(asdict(r)) + "\n")
+        log.flush()
+        if r.failed:
+            print(f"  {r.cls:<9} {r.id} {r.kind} {r.seconds:.1f}s {r.key[:110]}", file=sys.stderr, flush=True)
+        total = sum(done.values())
+        if total % 50 == 0:
+            print(f"{total} runs, {time.monotonic() - started:.0f} s: " + ", ".join(f"{c} {done[c]}" for c in CLASSES
+                                                                                 if done[c]), file=sys.stderr,
+                  flush=True)
+
+    print(f"fuzzing into {out} (seed {args.seed}, timeout {timeout:g} s, cap {args.mem_cap:g} GiB, "
+          f"{args.workers} workers)", file=sys.stderr, flush=True)
+    results = run_all(cases(), ctx, os.path.join(out, "cases"), workers=args.workers, timeout=timeout,
+                      mem_cap=int(args.mem_cap * GIB), on_result=progress)
+    log.close()
+    text = summary(results) + f"\n\nwall time {time.monotonic() - started:.0f} s; failures kept in {out}/cases"
+    print(text)
+    with open(os.path.join(out, "summary.txt"), "w", encoding="utf-8") as fh:
+        fh.write(text + "\n")
+    if args.save_regressions:
+        for path in save_regressions(results, args.save_regressions):
+            print("kept", path)
+    return 1 if any(r.failed for r in results) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
