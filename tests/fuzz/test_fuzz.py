@@ -17,7 +17,7 @@ import os
 
 import pytest
 
-from fuzz import mutants, runner
+from fuzz import mutants, outcomes, runner
 
 SEED = int(os.environ.get("SYMBIO_FUZZ_SEED", "14"))
 SAMPLE = int(os.environ.get("SYMBIO_FUZZ_CASES", "96"))  # about 50-70 s on two busy cores when all pass
@@ -87,7 +87,7 @@ def _classify(returncode, stderr, stdout="", *, argv=("solve", "{input}", "--jso
     path.write_text("x.\n")
     case = mutants.Case("t-1", "ddc-domain", "mission.pl", tuple(argv), "none", expect=expect)
     args = [str(path) if a == "{input}" else a for a in argv]
-    return runner.classify(case, args, returncode, stdout, stderr.replace("{input}", str(path)), False,
+    return outcomes.classify(case, args, returncode, stdout, stderr.replace("{input}", str(path)), False,
                            str(tmp_path))[0]
 
 
