@@ -117,6 +117,9 @@ class Backend(Protocol):
 
     def solve(self, problem: Problem, settings: SolveSettings) -> Decision: ...
 
+    # optional: ``warm_up()``, called once by callers about to make many decisions
+    # (a robot session, ``compare``) so a backend can load what pays only then
+
 
 def solve(backend: Backend, problem: Problem, settings: SolveSettings) -> Decision:
     """``backend.solve`` once the problem has what the backend declares it needs.

@@ -71,6 +71,9 @@ class DomainSession:
         self.spec = spec
         self.max_states = max_states
         self.backend = type(get_backend(spec.backend))()  # this session's own planner state
+        warm_up = getattr(self.backend, "warm_up", None)
+        if warm_up is not None:  # a session decides many times: a backend may prepare for that once
+            warm_up()
         settings = dict(spec.settings)
         common = {k: settings.pop(k, None) for k in ("horizon", "discount", "seed")}
         common["horizon"] = common["horizon"] if common["horizon"] is not None else settings.pop("depth", None)

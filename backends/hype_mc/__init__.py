@@ -24,6 +24,7 @@ import numpy as np
 
 from .. import Decision, Problem, SolveSettings
 from ...errors import LimitError
+from . import compiled
 from .kernels import FactoredKernel, FlatKernel, flat_kernel
 from .params import DEFAULT_DEPTH, HypeOptions, HypeParams
 from .planner import HypePlanner, PlanResult
@@ -78,6 +79,13 @@ class HypeBackend:
     def __init__(self):
         self._structure = None
         self._planner: HypePlanner | None = None
+
+    def warm_up(self) -> bool:
+        """Before many decisions (a session, ``compare``): load the compiled episode loop, if numba is installed.
+
+        The results are the same either way; see :mod:`.compiled`.
+        """
+        return compiled.warm()
 
     def reset(self) -> None:
         """Forget the session (the next decision starts from an empty store)."""

@@ -70,6 +70,8 @@ def compare(problem: Problem, settings: SolveSettings, seeds: int, first_seed: i
     gap = float(ranked[0] - ranked[1]) if len(ranked) > 1 else None
     per_action: dict[str, list[float]] = {a: [] for a in q_vi}
     actions, times, used = [], [], []
+    if seeds > 1:
+        HypeBackend().warm_up()  # many decisions: the compiled loop pays for loading it
     for seed in range(first_seed, first_seed + seeds):
         d = HypeBackend().solve(problem, replace(settings, seed=seed))
         for a, q in d.q.items():

@@ -33,7 +33,7 @@ from ...compiler.mdp.flatten import FlatModel
 from ...compiler.ir.model import Model, RewardMode
 from ...compiler.mdp.sampler import FactoredSampler
 
-_RANDOM_BLOCK = 4096
+RANDOM_BLOCK = 4096
 
 
 class StateInfo:
@@ -56,12 +56,12 @@ class Uniforms:
 
     def __init__(self, rng: np.random.Generator):
         self.rng = rng
-        self.block = rng.random(_RANDOM_BLOCK)
+        self.block = rng.random(RANDOM_BLOCK)
         self.pos = 0
 
     def next(self) -> float:
-        if self.pos == _RANDOM_BLOCK:
-            self.block = self.rng.random(_RANDOM_BLOCK)
+        if self.pos == RANDOM_BLOCK:
+            self.block = self.rng.random(RANDOM_BLOCK)
             self.pos = 0
         u = self.block[self.pos]
         self.pos += 1
@@ -199,6 +199,19 @@ class FlatKernel:
         acts = np.repeat(acts_given, K)
         return self.likelihood(np.full(A * K, s, np.int64), acts, np.tile(np.asarray(dst, np.int64), A)).reshape(A, K)
 
+    def compiled_tables(self) -> tuple:
+        """The tables :func:`.compiled.run_episodes` reads, in its argument order, and a workspace (built once)."""
+        got = getattr(self, "_compiled_tables", None)
+        if got is None:
+            got = (np.int64(self.n_states), self._indptr, self._cols, self._data, self._cdf, self._sptr, self._scol,
+                   self._sact, self._sp_live, self._sp_term, self._sp_term_r, self._applicable_T, self._reward_T,
+                   np.ascontiguousarray(self._terminal, dtype=np.bool_),
+                   np.ascontiguousarray(self._terminal_reward, dtype=np.float64),
+                   # a workspace as wide as the widest state's slice (one estimate's products and masses)
+                   np.empty((5, max(int(np.diff(self._sptr).max(initial=0)), 1))))
+            self._compiled_tables = got
+        return got
+
     # --- the estimator's sums ---------------------------------------------------
 
     def new_weights(self, levels: int, capacity: int):
@@ -282,6 +295,10 @@ class _FlatSums:
 
     def view(self, d: int) -> "_DenseView":
         return self._views[d - self.FIRST]
+
+    def sums(self) -> tuple:
+        """(Q, G, GV, count, table) per weighed level and state, for :mod:`.compiled` to update in place."""
+        return self._q, self._g, self._gv, self._c, self.table
 
     def mixture(self, d: int, states) -> np.ndarray:
         return self._q[d - self.FIRST, states]

@@ -68,6 +68,7 @@ STORING = ("max", "return", "bellman")
 EXEC_ACTION = ("best", "most")
 MODES = ("auto", "flat", "factored")
 UNSEEN = ("renormalise", "explore", "optimistic")
+ENGINES = ("auto", "numba", "python")
 DEFAULT_DEPTH = 10
 FLAT_LIMIT = 100_000
 
@@ -93,6 +94,7 @@ class HypeParams:
     unseen: str = "explore"
     max_value: float | None = None
     flat_limit: int = FLAT_LIMIT
+    engine: str = "auto"
 
     def __post_init__(self):
         def bad(name, why):
@@ -125,6 +127,8 @@ class HypeParams:
             bad("unseen", f"must be one of {', '.join(UNSEEN)}")
         if self.max_value is not None and not math.isfinite(self.max_value):
             bad("max_value", "must be a finite number")
+        if self.engine not in ENGINES:
+            bad("engine", f"must be one of {', '.join(ENGINES)}")
         if not isinstance(self.flat_limit, int) or self.flat_limit < 1:
             bad("flat_limit", "must be a positive integer")
 
@@ -166,3 +170,5 @@ class HypeOptions:
     mode: str | None = option(None, "likelihoods from the flat tables, the factored model, or whichever fits (auto)",
                               flag="--hype-mode", choices=MODES)
     max_value: float | None = option(None, "the optimistic value bound (overrides the domain's maxV)")
+    engine: str | None = option(None, "run the flat path's episodes compiled (numba, when installed) or"
+                                " interpreted (auto)", flag="--hype-engine", choices=ENGINES)

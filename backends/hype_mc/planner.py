@@ -48,9 +48,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ...errors import SolverError
+from ...errors import SolverError, UsageError
 from .estimator import RootEstimate, estimate, q_values, root_estimate
-from .kernels import Uniforms
+from . import compiled
+from .kernels import RANDOM_BLOCK, Uniforms
 from .params import HypeParams
 from .store import EpisodeStore
 
@@ -89,6 +90,23 @@ def value_bounds(kernel, depth: int, discount: float, max_value: float | None) -
         cont = r_max + discount * out[h - 1] if np.isfinite(r_max) else -np.inf
         out[h] = max(t_max, cont)
     return out
+
+
+def use_compiled(kernel, params: HypeParams) -> bool:
+    """Whether a decision runs in :mod:`.compiled` (the flat kernel only; same results either way).
+
+    ``numba``: always (an error without numba); ``python``: never; ``auto``:
+    once :func:`.compiled.warm` has loaded the code -- a robot session and
+    ``compare`` do, a one-off ``solve`` does not (loading costs more than
+    one interpreted decision of the case studies).
+    """
+    if params.engine == "python" or kernel.kind != "flat":
+        return False
+    if params.engine == "numba":
+        if not compiled.warm():
+            raise UsageError("hype: --hype-engine numba needs numba: pip install 'symbio[fast]'")
+        return True
+    return compiled.is_warm()  # auto: once a session (or compare) has loaded the code
 
 
 class HypePlanner:
@@ -132,11 +150,21 @@ class HypePlanner:
             lv.set_count(k)
             moved += k
         gamma = self.params.discount
+        fast = use_compiled(kernel, self.params)
+        if fast:
+            tables, sums = kernel.compiled_tables(), new.weights.sums()
         for d in range(2, D + 1):
             lv = new.level(d)
             lv.rebuild()
             below = new.level(d - 1) if d - 1 >= 2 else None
             values = lv.value[: lv.size].copy()
+            if fast:
+                compiled.rebackup_values(d, D, float(gamma), bounds[d - 2], self.params.unseen == "optimistic", values,
+                                         new.dst, lv.size, new.count, new.capacity, *tables[11:15], *tables[5:11],
+                                         sums[4], tables[15])
+                lv.set_values(values)
+                lv.refresh()
+                continue
             for i in range(lv.size):
                 s_next = lv.dst[i] if lv.dst.ndim > 1 else int(lv.dst[i])
                 info = kernel.info(s_next)
@@ -168,18 +196,31 @@ class HypePlanner:
         if reused == 0 or self.store is None:
             self.store = EpisodeStore(D, params.previous_episodes, kernel, params.decay)
         self.params = params
-        store = self.store
         # HYPE's Ratio: the first decision of a session may get more (or fewer) episodes
         n_episodes = max(1, int(round(params.episodes * params.first_step_ratio))) if self.calls == 0 \
             else params.episodes
         self.calls += 1
 
         rng = np.random.default_rng(params.seed)
+        root_infos = [kernel.info(r) for r in roots]
+        greedy_counts: dict[int, int] = {}
+        if use_compiled(kernel, params):
+            done, hit = self._episodes_compiled(rng, roots, root_probs, params, bounds, n_episodes, greedy_counts, t0)
+        else:
+            done, hit = self._episodes(rng, roots, root_probs, root_infos, params, bounds, n_episodes, greedy_counts,
+                                       t0)
+        return self._result(roots, root_probs, root_infos, params, bounds, greedy_counts, done, reused, hit, t0)
+
+    def _episodes(self, rng, roots, root_probs, root_infos, params: HypeParams, bounds, n_episodes: int,
+                  greedy_counts: dict, t0: float) -> tuple[int, bool]:
+        """The episodes of one decision, interpreted (the reference for :mod:`.compiled`)."""
+        kernel = self.kernel
+        store = self.store
+        D, gamma = params.depth, params.discount
         sample_next, uni = kernel.sampler_for(rng)
         if uni is None:
             uni = Uniforms(rng)
         draw = uni.next
-        root_infos = [kernel.info(r) for r in roots]
         cum = np.cumsum(root_probs)
         views = [None] * (D + 1)  # the estimator's view of each weighed level
         for d in range(2, D + 1):
@@ -188,7 +229,6 @@ class HypePlanner:
         storing = params.storing
         select_filled = params.unseen in ("optimistic", "explore")
         backup_filled = params.unseen == "optimistic"
-        greedy_counts: dict[int, int] = {}
         single_root = len(roots) == 1
         deadline = params.deadline
         hit = False
@@ -257,7 +297,49 @@ class HypePlanner:
             if deadline is not None and time.perf_counter() - t0 >= deadline:
                 hit = done < n_episodes
                 break
-        return self._result(roots, root_probs, root_infos, params, bounds, greedy_counts, done, reused, hit, t0)
+        return done, hit
+
+    def _episodes_compiled(self, rng, roots, root_probs, params: HypeParams, bounds, n_episodes: int,
+                           greedy_counts: dict, t0: float) -> tuple[int, bool]:
+        """The same episodes in :mod:`.compiled` (numba), on the same arrays and uniform stream."""
+        kernel, store = self.kernel, self.store
+        D = params.depth
+        tables = kernel.compiled_tables()
+        q, G, GV, C, table = store.weights.sums()
+        # at most 1 + 3 D uniforms an episode, drawn ahead in the kernel's blocks (the same stream)
+        U = rng.random(-(-n_episodes * (1 + 3 * D) // RANDOM_BLOCK) * RANDOM_BLOCK)
+        upos = np.zeros(1, np.int64)
+        greedy = np.zeros(kernel.n_actions, np.int64)
+        order = np.full(kernel.n_actions, -1, np.int64)
+        roots_a = np.asarray(roots, np.int64)
+        cum = np.cumsum(np.asarray(root_probs, np.float64))
+        e0 = -1 if store.e0 is None else int(store.e0)
+        deadline = params.deadline
+        chunk = n_episodes if deadline is None else 1
+        done, hit, m = 0, False, 0
+        while m < n_episodes:
+            m1 = min(n_episodes, m + chunk)
+            status, ran, e0, store.episodes = compiled.run_episodes(
+                m, m1, n_episodes, roots_a, cum, D, float(params.discount), bounds, float(params.eps_start),
+                float(params.eps_end),
+                params.unseen in ("optimistic", "explore"), params.unseen == "optimistic",
+                compiled.STORING_CODES[params.storing], len(roots) == 1, greedy, order,
+                *tables, U, upos,
+                store.src, store.dst, store.act, store.value, store.episode, store.g, store.count, store.capacity,
+                store.log_keep, e0, q, G, GV, C, table, store.episodes)
+            done += ran
+            store.e0 = None if e0 < 0 else int(e0)
+            if status == compiled.NO_ACTION:
+                raise SolverError("hype: no action is applicable in a reachable non-terminal state")
+            m = m1
+            if deadline is not None and m < n_episodes:
+                if time.perf_counter() - t0 >= deadline:
+                    hit = True
+                    break
+                chunk = min(2 * chunk, 16)
+        for a in order[order >= 0]:
+            greedy_counts[int(a)] = int(greedy[a])
+        return done, hit
 
     def _result(self, roots, probs, infos, params, bounds, greedy_counts, done, reused, hit, t0) -> PlanResult:
         kernel = self.kernel
