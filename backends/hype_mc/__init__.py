@@ -24,6 +24,7 @@ import numpy as np
 
 from .. import Decision, Problem, SolveSettings
 from ...errors import LimitError
+from ..recent import Recent
 from . import compiled
 from .kernels import FactoredKernel, FlatKernel, flat_kernel
 from .params import DEFAULT_DEPTH, HypeOptions, HypeParams
@@ -79,6 +80,7 @@ class HypeBackend:
     def __init__(self):
         self._structure = None
         self._planner: HypePlanner | None = None
+        self._recent = Recent()  # structure -> planner of the few most recent flat models
 
     def warm_up(self) -> bool:
         """Before many decisions (a session, ``compare``): load the compiled episode loop, if numba is installed.
@@ -91,8 +93,9 @@ class HypeBackend:
         """Forget the session (the next decision starts from an empty store)."""
         self._structure = None
         self._planner = None
+        self._recent.clear()
 
-    def _kernel(self, problem: Problem, params: HypeParams, same: bool):
+    def _kernel(self, problem: Problem, params: HypeParams, same: bool, structure):
         model = problem.model
         planner = self._planner
         if same and planner is not None:
@@ -103,6 +106,13 @@ class HypeBackend:
                     return k, _roots(ids, model), True
             elif isinstance(k, FactoredKernel) and params.mode != "flat":
                 return k, _factored_roots(k, model), True
+        if not same and params.mode != "factored" and not problem.has_flat():
+            # a model met a few models ago (a mission coming back): its flat tables and episodes
+            rows = _initial_rows(model)
+            back = self._recent.find(structure, lambda p: (p.kernel.flat.lookup(rows) >= 0).all())
+            if back is not None:
+                self._planner = back
+                return back.kernel, _roots(back.kernel.flat.lookup(rows), model), True
         if params.mode == "factored":
             k = FactoredKernel(model)
             return k, _factored_roots(k, model), False
@@ -128,12 +138,14 @@ class HypeBackend:
         params = hype_params(model, settings)
         structure = _structure(model)
         same = self._structure is not None and (self._structure is structure or self._structure == structure)
-        kernel, (roots, probs), kept = self._kernel(problem, params, same)
+        kernel, (roots, probs), kept = self._kernel(problem, params, same, structure)
         if kept:
             planner = self._planner
         else:
             planner = HypePlanner(kernel, params, model.max_value)
         self._planner, self._structure = planner, structure
+        if kernel.kind == "flat":
+            self._recent.put(structure, planner)
         result = planner.plan(roots, probs, params, started=t0)
         return _decision(model, kernel, params, result, time.perf_counter() - t0)
 

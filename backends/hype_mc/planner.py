@@ -92,13 +92,19 @@ def value_bounds(kernel, depth: int, discount: float, max_value: float | None) -
     return out
 
 
+COMPILE_PAYS_STEPS = 25_000
+
+
 def use_compiled(kernel, params: HypeParams) -> bool:
     """Whether a decision runs in :mod:`.compiled` (the flat kernel only; same results either way).
 
     ``numba``: always (an error without numba); ``python``: never; ``auto``:
     once :func:`.compiled.warm` has loaded the code -- a robot session and
-    ``compare`` do, a one-off ``solve`` does not (loading costs more than
-    one interpreted decision of the case studies).
+    ``compare`` do -- or for a decision of at least ``COMPILE_PAYS_STEPS``
+    episode steps. Loading numba and the cached code takes ~0.7 s; the
+    interpreted loop runs ~30 us an episode step on the case studies, so a
+    one-off decision of 300 episodes of depth 10 (3,000 steps, ~0.1 s) is
+    cheaper interpreted.
     """
     if params.engine == "python" or kernel.kind != "flat":
         return False
@@ -106,7 +112,10 @@ def use_compiled(kernel, params: HypeParams) -> bool:
         if not compiled.warm():
             raise UsageError("hype: --hype-engine numba needs numba: pip install 'symbio[fast]'")
         return True
-    return compiled.is_warm()  # auto: once a session (or compare) has loaded the code
+    if compiled.is_warm():  # auto: once a session (or compare) has loaded the code ...
+        return True
+    # ... or when this one decision is long enough to pay for loading it
+    return params.episodes * params.first_step_ratio * params.depth >= COMPILE_PAYS_STEPS and compiled.warm()
 
 
 class HypePlanner:

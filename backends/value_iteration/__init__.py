@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import Decision, Problem, SolveSettings, resolve_horizon_discount
+from ..recent import Recent
 from .solver import VIResult, discounted, finite_horizon, root_q
 
 __all__ = ["ValueIterationBackend", "VIResult", "discounted", "finite_horizon", "initial_rows", "model_structure",
@@ -40,10 +41,11 @@ class ValueIterationBackend:
         """Value iteration has no options of its own (--horizon, --discount, --max-states are common)."""
 
     def __init__(self):
-        self._solved = None  # (structure, horizon, discount, flat, result)
+        # structure -> (horizon, discount, flat, result), for the few most recent models
+        self._solved = Recent()
 
     def reset(self) -> None:
-        self._solved = None
+        self._solved.clear()
 
     def solve(self, problem: Problem, settings: SolveSettings) -> Decision:
         horizon, discount = resolve_horizon_discount(problem.model, settings)
@@ -57,7 +59,7 @@ class ValueIterationBackend:
             flat = problem.flat
             result = solve_flat(flat, horizon, discount)
             q_root, action, value = result.q_root, result.action, result.root_value
-            self._solved = (structure, horizon, discount, flat, result)
+            self._solved.put(structure, (horizon, discount, flat, result))
         q = {model.action_label(a): float(q_root[a]) for a in range(flat.n_actions) if math.isfinite(q_root[a])}
         return Decision(
             action=None if action is None else model.action_label(action),
@@ -72,16 +74,21 @@ class ValueIterationBackend:
         )
 
     def _reuse(self, problem: Problem, structure, horizon, discount):
-        if self._solved is None or problem.has_flat():
+        """A recent model's solution answering this root: one backup from its stored values."""
+        if problem.has_flat():
             return None
-        old, h, d, flat, result = self._solved
-        if (h, d) != (horizon, discount) or flat.n_states > problem.max_states:
+        rows = initial_rows(problem.model)
+
+        def answers(entry) -> bool:
+            h, d, flat, _ = entry
+            return (h, d) == (horizon, discount) and flat.n_states <= problem.max_states \
+                and bool((flat.lookup(rows) >= 0).all())
+
+        entry = self._solved.find(structure, answers)
+        if entry is None:
             return None
-        if not (old is structure or old == structure):
-            return None
-        ids = flat.lookup(initial_rows(problem.model))
-        if (ids < 0).any():
-            return None
+        _, _, flat, result = entry
+        ids = flat.lookup(rows)
         probs = np.array([i.prob for i in problem.model.initial])
         q_root, action, value = root_q(flat, ids, probs, result.next_values, discount, result.values)
         return flat, result, q_root, action, value
