@@ -18,3 +18,19 @@ def runner():
         return CliRunner(mix_stderr=False)
     except TypeError:  # click >= 8.2 keeps stderr apart already
         return CliRunner()
+
+
+@pytest.fixture(scope="session", autouse=True)
+def compiled_hype_loop():
+    """Compile HYPE's numba loop once, in this process, before any test runs.
+
+    The first compile (no cache yet) takes 20-90 s on this 2-core machine;
+    numba then caches the machine code beside the module. Done here, every
+    later process -- the servers and ``symbio run`` subprocesses the tests
+    start, each of which warms up as a robot session does -- loads the cache
+    in about a second instead of compiling under a test's timeout.
+    """
+    from symbio.backends.hype_mc import compiled
+
+    compiled.warm()
+    yield

@@ -83,7 +83,7 @@ def _sums_touch(n, indptr, cols, lvl, s, a, s2, q, G, GV, C, table):
 
 
 @_jit
-def _rebuild_level(d, n, indptr, cols, data, src, act, dst, sg, value, count, L, q, G, GV, C, table):
+def rebuild_level(d, n, indptr, cols, data, src, act, dst, sg, value, count, L, q, G, GV, C, table):
     """Level d's sums from its samples (as _FlatSums.rebuild)."""
     lvl = d - FIRST
     q[lvl, :] = 0.0
@@ -284,7 +284,7 @@ def _add_episode(nk, od, os_, oa, os2, ov, episode, n, indptr, cols, data, src, 
             for k in range(L):
                 sg[d, k] = math.exp(-log_keep * (epi[d, k] - e0)) if k < m else 0.0
         for d in range(2, D + 1):
-            _rebuild_level(d, n, indptr, cols, data, src, act, dst, sg, value, count, L, q, G, GV, C, table)
+            rebuild_level(d, n, indptr, cols, data, src, act, dst, sg, value, count, L, q, G, GV, C, table)
         return e0
     for t in range(nk):
         if od[t] >= 2:
@@ -306,7 +306,7 @@ def _add_episode(nk, od, os_, oa, os2, ov, episode, n, indptr, cols, data, src, 
     for t in range(nk):  # a whole ring replaced: recomputed from scratch, no rounding drift
         d = od[t]
         if d >= 2 and count[d] % L == 0:
-            _rebuild_level(d, n, indptr, cols, data, src, act, dst, sg, value, count, L, q, G, GV, C, table)
+            rebuild_level(d, n, indptr, cols, data, src, act, dst, sg, value, count, L, q, G, GV, C, table)
     return e0
 
 
@@ -552,5 +552,6 @@ def _exercise() -> None:
     run_episodes(0, 1, 1, np.zeros(1, i64), np.ones(1), D, 0.9, np.zeros(D + 1), 0.25, 0.05, True, False, MAX,
                  True, np.zeros(A, i64), np.full(A, -1, i64), *tables, np.zeros(4096), np.zeros(1, i64),
                  *store, L, f64(-0.015), -1, *sums, 0)
+    rebuild_level(2, *tables[:4], store[0], store[2], store[1], store[5], store[3], store[6], L, *sums)
     rebackup_values(2, D, 0.9, f64(0.0), False, np.zeros(0), store[1], 0, store[6], L, *tables[11:15],
                     *tables[5:11], sums[4], tables[15])

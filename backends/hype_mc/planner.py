@@ -164,7 +164,13 @@ class HypePlanner:
             tables, sums = kernel.compiled_tables(), new.weights.sums()
         for d in range(2, D + 1):
             lv = new.level(d)
-            lv.rebuild()
+            if fast:  # the decay factors here, the per-state sums in the compiled code
+                new.rebuild(d, weights=False)
+                if d >= 2:
+                    compiled.rebuild_level(d, *tables[:4], new.src, new.act, new.dst, new.g, new.value, new.count,
+                                           new.capacity, *sums)
+            else:
+                lv.rebuild()
             below = new.level(d - 1) if d - 1 >= 2 else None
             values = lv.value[: lv.size].copy()
             if fast:
@@ -172,7 +178,8 @@ class HypePlanner:
                                          new.dst, lv.size, new.count, new.capacity, *tables[11:15], *tables[5:11],
                                          sums[4], tables[15])
                 lv.set_values(values)
-                lv.refresh()
+                compiled.rebuild_level(d, *tables[:4], new.src, new.act, new.dst, new.g, new.value, new.count,
+                                       new.capacity, *sums)
                 continue
             for i in range(lv.size):
                 s_next = lv.dst[i] if lv.dst.ndim > 1 else int(lv.dst[i])

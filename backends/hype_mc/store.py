@@ -222,8 +222,12 @@ class EpisodeStore:
 
     # --- moving samples (reuse between decisions) ------------------------------------
 
-    def rebuild(self, d: int) -> None:
-        """Recompute level d's mixture and decay factors from its samples."""
+    def rebuild(self, d: int, weights: bool = True) -> None:
+        """Recompute level d's mixture and decay factors from its samples.
+
+        ``weights=False`` (per-state mixture only): the decay factors alone,
+        for a caller that rebuilds the per-state sums itself (the compiled loop).
+        """
         m = self.samples(d)
         self.g[d] = 0.0
         if m and d >= 2:
@@ -234,7 +238,7 @@ class EpisodeStore:
                 self.e0 = int(self.episode[d, :m].max())
                 self._regrow()
         if self.incremental:
-            if d >= 2:
+            if d >= 2 and weights:
                 self._rebuild_weights(np.array([d]))
             return
         self.M[d] = 0.0
