@@ -314,7 +314,7 @@ def _add_episode(nk, od, os_, oa, os2, ov, episode, n, indptr, cols, data, src, 
 def run_episodes(m0, m1, n_episodes, roots, cum, D, gamma, bounds, eps_start, eps_end, select_filled,
                  backup_filled, storing, single_root, greedy, order,
                  n, indptr, cols, data, cdf, sptr, scol, sact, sp_live, sp_term, sp_term_r, app, rew, term, term_r,
-                 wk, U, upos,
+                 width, U, upos,
                  src, dst, act, value, epi, sg, count, L, log_keep, e0, q, G, GV, C, table, episodes):
     """Episodes m0..m1-1 of one decision; returns (status, episodes done, e0, next episode number)."""
     A = app.shape[1]
@@ -322,6 +322,7 @@ def run_episodes(m0, m1, n_episodes, roots, cum, D, gamma, bounds, eps_start, ep
     qr = np.empty(A)
     qf = np.empty(A)
     sup = np.zeros(A, np.bool_)
+    wk = np.empty((5, width))  # one call's own workspace: calls on one kernel may run in threads
     od = np.empty(D, np.int64)
     os_ = np.empty(D, np.int64)
     oa = np.empty(D, np.int64)
@@ -476,13 +477,14 @@ def run_episodes(m0, m1, n_episodes, roots, cum, D, gamma, bounds, eps_start, ep
 
 @_jit
 def rebackup_values(d, D, gamma, opt, optimistic_mode, values, dst, size_d, count, L,
-                    app, rew, term, term_r, sptr, scol, sact, sp_live, sp_term, sp_term_r, table, wk):
+                    app, rew, term, term_r, sptr, scol, sact, sp_live, sp_term, sp_term_r, table, width):
     """_shift's new values of level d's samples from the level below (d - 1)."""
     A = app.shape[1]
     acts = np.empty(A, np.int64)
     qr = np.empty(A)
     qf = np.empty(A)
     sup = np.zeros(A, np.bool_)
+    wk = np.empty((5, width))
     below = d - 1
     for i in range(size_d):
         s = dst[d, i]
@@ -544,7 +546,7 @@ def _exercise() -> None:
     n, A, D, L = 1, 1, 2, 1
     tables = (i64(n), np.array([0, 1], i64), np.zeros(1, i64), np.ones(1), np.ones(1), np.array([0, 1], i64),
               np.zeros(1, i64), np.zeros(1, i64), np.zeros(1), np.ones(1), np.ones(1),
-              np.ones((n, A), np.bool_), np.zeros((n, A)), np.ones(n, np.bool_), np.zeros(n), np.empty((5, 1)))
+              np.ones((n, A), np.bool_), np.zeros((n, A)), np.ones(n, np.bool_), np.zeros(n), 1)
     store = (np.zeros((D + 1, L), i64), np.zeros((D + 1, L), i64), np.zeros((D + 1, L), i64),
              np.zeros((D + 1, L)), np.zeros((D + 1, L), i64), np.zeros((D + 1, L)), np.zeros(D + 1, i64))
     sums = (np.zeros((D - 1, n)), np.zeros((D - 1, n)), np.zeros((D - 1, n)), np.zeros((D - 1, n), np.int32),

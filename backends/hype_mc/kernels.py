@@ -200,15 +200,15 @@ class FlatKernel:
         return self.likelihood(np.full(A * K, s, np.int64), acts, np.tile(np.asarray(dst, np.int64), A)).reshape(A, K)
 
     def compiled_tables(self) -> tuple:
-        """The tables :func:`.compiled.run_episodes` reads, in its argument order, and a workspace (built once)."""
+        """The tables :func:`.compiled.run_episodes` reads, in its argument order, and its workspace width (built once)."""
         got = getattr(self, "_compiled_tables", None)
         if got is None:
             got = (np.int64(self.n_states), self._indptr, self._cols, self._data, self._cdf, self._sptr, self._scol,
                    self._sact, self._sp_live, self._sp_term, self._sp_term_r, self._applicable_T, self._reward_T,
                    np.ascontiguousarray(self._terminal, dtype=np.bool_),
                    np.ascontiguousarray(self._terminal_reward, dtype=np.float64),
-                   # a workspace as wide as the widest state's slice (one estimate's products and masses)
-                   np.empty((5, max(int(np.diff(self._sptr).max(initial=0)), 1))))
+                   # the widest state's slice: the workspace one estimate's products and masses need
+                   max(int(np.diff(self._sptr).max(initial=0)), 1))
             self._compiled_tables = got
         return got
 
