@@ -87,7 +87,8 @@ def test_a_missing_observation_is_warned_about_with_a_hint(tmp_path, runner):
     assert full.warnings == ()
 
 
-@pytest.mark.parametrize("scenario", sorted(f for f in os.listdir(SCENARIOS) if f != "expected.json"))
+# the paper's scenarios (the help library's, help_*, are tested in test_help_types.py)
+@pytest.mark.parametrize("scenario", sorted(f for f in os.listdir(SCENARIOS) if f.startswith(("mission", "wandering"))))
 def test_a_misspelt_observed_value_is_warned_about_at_its_line(scenario, tmp_path, runner):
     domain = "wandering" if scenario.startswith("wandering") else "mission"
     original = os.path.join(SCENARIOS, scenario)
