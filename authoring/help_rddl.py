@@ -486,6 +486,7 @@ def generate(ddc_path: str, scenarios: list[str], out_dir: str) -> list[str]:
     """Write ``out_dir/NAME.rddl`` and ``out_dir/scenarios/SCENARIO.rddl`` for each scenario; the paths."""
     d = read_declarations(ddc_path)
     written = []
+    os.makedirs(out_dir, exist_ok=True)
     target = os.path.join(out_dir, d.name + ".rddl")
     write_atomic(target, render_domain(d))
     written.append(target)

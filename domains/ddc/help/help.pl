@@ -50,6 +50,7 @@
 % task's cost; a domain's own reward clauses come after these.
 
 % optional declarations: no clause means none
+offers(_) :- fail.
 never_helps(_) :- fail.
 uncertain(_, _) :- fail.
 uses(_, _) :- fail.
