@@ -694,6 +694,30 @@ def _print_run_summary(data: dict) -> None:
     _console().print(table, highlight=False)
 
 
+@cli.command("new")
+@click.argument("name")
+@click.option("--help-types", default="replacement,information,demonstration", show_default=True,
+              help="The help types the domain offers, comma-separated (or none).")
+@click.option("--language", type=click.Choice(["ddc", "rddl"]), default="ddc", show_default=True,
+              help="Write the domain in DDC (NAME.pl, including the help library) or RDDL (NAME.rddl).")
+@handles_errors
+def new_cmd(name, help_types, language):
+    """Write a small working help-type domain into the new folder NAME/ for an author to edit.
+
+    NAME/ gets the domain (its priors give a start state: `symbio solve
+    NAME/NAME.pl` works as written), scenarios/second.* (a second start) and
+    test_NAME.py (pytest; VI's action at both starts). An existing NAME is
+    never overwritten (exit 9).
+    """
+    from .authoring.new import create, parse_help_types
+
+    made = create(name, parse_help_types(help_types), language)
+    for rel in made.files:
+        click.echo(f"wrote {os.path.join(made.folder, rel)}")
+    click.echo(f"VI at the start: {made.start[0]} (Q {made.start[1]:.4f}); "
+               f"at the second start: {made.second[0]} (Q {made.second[1]:.4f})")
+
+
 def main(argv=None):
     """Console-script entry point.
 

@@ -59,6 +59,10 @@ skill(_) :- fail.
 replaceable(_) :- fail.
 mood_prior(_, _) :- fail.
 cost(_, _) :- fail.
+capability(_, _, _) :- fail.
+capability(_, _, _, _) :- fail.
+task_cost(_, _) :- fail.
+refusal(_, _) :- fail.
 max_requests(_) :- fail.
 
 % --- the real step: the state as observed ---------------------------------------------
