@@ -21,11 +21,20 @@ from symbio.cli import cli
 from symbio.errors import UsageError
 
 
-def symbio(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "symbio.cli", *args], cwd=cwd, capture_output=True, text=True)
+@pytest.fixture
+def symbio(runner, tmp_path, monkeypatch):
+    """``symbio ARGS`` in the fresh directory ``tmp_path`` (in-process: the generated test runs it for real)."""
+    monkeypatch.chdir(tmp_path)
+
+    def run(*args, cwd):
+        assert cwd == tmp_path
+        res = runner.invoke(cli, list(args))
+        res.returncode = res.exit_code
+        return res
+    return run
 
 
-def test_new_writes_a_domain_that_solves_as_written_and_a_test_that_passes(tmp_path):
+def test_new_writes_a_domain_that_solves_as_written_and_a_test_that_passes(tmp_path, symbio):
     made = symbio("new", "fetch", cwd=tmp_path)
     assert made.returncode == 0, made.stderr
     folder = tmp_path / "fetch"
@@ -49,7 +58,7 @@ def test_new_writes_a_domain_that_solves_as_written_and_a_test_that_passes(tmp_p
     assert "2 passed" in tested.stdout
 
 
-def test_new_in_rddl_writes_one_file_that_solves_alone_and_its_test_passes(tmp_path):
+def test_new_in_rddl_writes_one_file_that_solves_alone_and_its_test_passes(tmp_path, symbio):
     made = symbio("new", "tidy", "--language", "rddl", "--help-types", "replacement", cwd=tmp_path)
     assert made.returncode == 0, made.stderr
     folder = tmp_path / "tidy"
