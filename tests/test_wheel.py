@@ -61,3 +61,12 @@ def test_every_module_imports_from_the_installed_package(unpacked_wheel):
     files = json.loads(run.stdout)
     outside = {m: f for m, f in files.items() if not f.startswith(str(site))}
     assert outside == {}
+
+
+def test_the_wheel_holds_the_help_library_and_the_templates_of_symbio_new(unpacked_wheel):
+    _, names = unpacked_wheel
+    for data in ("symbio/domains/ddc/help/help.pl", "symbio/domains/ddc/help_coke.pl",
+                 "symbio/domains/rddl/help_coke.rddl", "symbio/domains/rddl/scenarios/help_coke_unknown.rddl",
+                 "symbio/authoring/templates/domain.pl.tmpl", "symbio/authoring/templates/test.py.tmpl",
+                 "symbio/authoring/templates/second.txt.tmpl"):
+        assert data in names, data
