@@ -48,6 +48,16 @@
 %
 % Rewards come first-match: the goal, then the request's cost, then the
 % task's cost; a domain's own reward clauses come after these.
+%
+% The start state: the domain writes a prior for stage, skill(K), known(Q) and
+% requests(P) (e.g. `stage:0 ~ val(0).`); a scenario's observations override it.
+% known(Q) is the robot's belief state: the robot's own tries neither reveal nor
+% rule out a value (their success does not depend on it), so until someone
+% answers, its belief stays D, and the answer is drawn from D.
+%
+% RDDL has no includes: `python -m symbio.authoring.help_rddl DOMAIN.pl
+% [SCENARIO ...] --out DIR` writes the same model in RDDL from a domain's
+% declarations (equal under VI: tests/test_help_types.py).
 
 % optional declarations: no clause means none
 offers(_) :- fail.
