@@ -131,6 +131,7 @@ def lower(spec: NormalisedProgram, grounding: Grounding, observations, options: 
         interm_cpds=tuple(CPD(lists.interm[v], defaults[v]) for v in variables.interm),
         terminal=terminal,
         terminal_reward=reward,
+        terminal_source=next((rule.loc for _rid, rule, _insts in _of_kind(ordered, STOP)), None),
         max_value=max_value(ordered, spec.static_max_value),
         sources=tuple(spec.sources),
         info=(

@@ -173,6 +173,18 @@ NO_REWARD = Reward(RewardMode.ADDITIVE, ())
 
 
 @dataclass(frozen=True, slots=True)
+class Invariant:
+    """A condition every reachable state should satisfy (an RDDL state-invariant).
+
+    Not part of the MDP's meaning (nothing evaluates it but ``symbio check``),
+    so not part of the IR's JSON form either.
+    """
+
+    condition: Expr
+    source: Location | None = field(default=None, compare=False)
+
+
+@dataclass(frozen=True, slots=True)
 class InitialState:
     """One initial state with its probability; ``values`` align with state_vars."""
 
@@ -201,6 +213,10 @@ class Model:
     max_value: float | None = None  # HYPE's maxV, the optimistic value bound
     sources: tuple[str, ...] = ()
     info: tuple[tuple[str, object], ...] = ()  # front-end facts (counts, notes)
+    # where the terminal condition was written (the first stop clause, RDDL's termination)
+    # and the state invariants: for ``symbio check``, not in the JSON form (the digests stay)
+    terminal_source: Location | None = field(default=None, compare=False)
+    invariants: tuple[Invariant, ...] = field(default=(), compare=False)
 
     def info_dict(self) -> dict:
         return dict(self.info)

@@ -79,6 +79,8 @@ def assemble(program: A.RDDLProgram, files: tuple[str, ...], u: Universe, cpfs: 
         interm_cpds=interm_cpds,
         terminal=reward.terminal,
         sources=files,
+        terminal_source=reward.terminal_source,
+        invariants=reward.invariants,
         info=info,
     )
 

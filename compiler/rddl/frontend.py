@@ -56,6 +56,7 @@ def compile_rddl(path: str, instance: str | None, options: RddlOptions, timings:
         order = order_variables(grounded.universe, cpfs)
     with phase(timings, "reward"):
         reward = reward_and_termination(program, grounded, order)
+    notes.extend(reward.notes)
     with phase(timings, "actions"):
         actions = action_space(program.instance, grounded.universe, domains, order, options.max_joint_actions)
     model = assemble(program, files, grounded.universe, cpfs, domains, order, reward, actions)

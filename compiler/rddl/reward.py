@@ -13,7 +13,8 @@ from dataclasses import dataclass
 
 from . import ast as A
 from ..ir.expr import FALSE, TRUE, Expr, Layer, refs
-from ..ir.model import RewardTerm
+from ...errors import SymbioError
+from ..ir.model import Invariant, RewardTerm
 from .fold import as_const_number, mk_or, number
 from .grounded import Grounded
 from .order import Order
@@ -25,6 +26,9 @@ class RewardPart:
 
     terms: tuple[RewardTerm, ...]
     terminal: Expr
+    terminal_source: object = None          # the first termination condition's Location
+    invariants: tuple[Invariant, ...] = ()  # the state-invariants (for ``symbio check``)
+    notes: tuple[str, ...] = ()
 
 
 def reward_and_termination(program: A.RDDLProgram, grounded: Grounded, order: Order) -> RewardPart:
@@ -49,4 +53,27 @@ def reward_and_termination(program: A.RDDLProgram, grounded: Grounded, order: Or
                 low.fail("a termination condition reads the current state only")
         conditions.append(e)
     terminal = order.renumber(mk_or(*conditions)) if conditions else FALSE
-    return RewardPart(renumbered, terminal)
+    formulas = d.terminals + ((A.Formula(inst.terminate_when, inst.location),) if inst.terminate_when else ())
+    invariants, notes = state_invariants(d, low, order)
+    return RewardPart(renumbered, terminal, formulas[0].location if formulas else None, invariants, notes)
+
+
+def state_invariants(d: A.DomainAST, low, order: Order) -> tuple[tuple[Invariant, ...], tuple[str, ...]]:
+    """The domain's state-invariants on the current state, for ``symbio check`` (the MDP ignores them).
+
+    One that cannot be lowered (it reads an action, say) is left out with a
+    note: an invariant never stops a domain from compiling.
+    """
+    out, notes = [], []
+    for f in d.invariants:
+        try:
+            with low.grounding("a state-invariant", f.location):
+                e = low.lower(f.expr, {})
+        except SymbioError as exc:
+            notes.append(f"{f.location}: the state-invariant is not checked: {exc.message}")
+            continue
+        if any(r.layer is not Layer.CUR for r in refs(e)):
+            notes.append(f"{f.location}: the state-invariant reads more than the state; it is not checked")
+            continue
+        out.append(Invariant(order.renumber(e), f.location))
+    return tuple(out), tuple(notes)
