@@ -77,6 +77,15 @@ class GroundingError(SymbioError):
     kind = "grounding error"
 
 
+class UnreadObservationError(GroundingError):
+    """An observation no rule reads (a typo in its name?); ``unread`` lists every one, located."""
+
+    def __init__(self, message: str, location: Location | None = None, notes: tuple[str, ...] = (),
+                 unread: tuple[tuple[str, Location | None], ...] = ()):
+        super().__init__(message, location, notes)
+        self.unread = tuple(unread)
+
+
 class ModelError(SymbioError):
     """The grounded model is not a valid MDP (validation, evaluation)."""
 
@@ -96,3 +105,7 @@ class LimitError(SolverError):
 
     exit_code = 7
     kind = "limit exceeded"
+
+
+# ``symbio check``: the domain compiled and the lint found something (not an error: the report is the output)
+FINDINGS_EXIT_CODE = 8

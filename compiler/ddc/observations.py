@@ -317,3 +317,10 @@ def _check_duplicates(observations: list[Observation]) -> None:
             raise ParseError(f"duplicate observation `{to_text(obs.key)}` on lines {first.loc.line} "
                              f"and {obs.loc.line}", obs.loc)
         seen[obs.key] = obs
+
+
+def observations_text(observations, leave_out=()) -> str:
+    """``observations`` as ``key: value`` lines (the ``lines`` format), less those at the locations
+    ``leave_out`` (``symbio check`` reports an unread observation, then checks with the others)."""
+    skip = set(leave_out)
+    return "".join(f"{to_text(o.key)}: {to_text(o.value)}\n" for o in observations if o.loc not in skip)

@@ -12,7 +12,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from ...errors import GroundingError, ModelError
+from ...errors import GroundingError, ModelError, UnreadObservationError
 from .prolog.bridge import from_value, to_value
 from .prolog.engine import Env, unify
 from .prolog.terms import to_text
@@ -71,14 +71,16 @@ def root_states(model: Model, root_rules: Mapping[Value, Sequence[Rule]],
 
 def check_observations(observations, read: frozenset) -> None:
     """Every observation is tested by some rule at the real step (else: a typo?)."""
+    unread = []
     for obs in observations:
         key = (to_value(obs.key), to_value(obs.value))
         if key not in read:
-            raise GroundingError(
-                f"no rule reads the observation {to_text(obs.key)} ~= {to_text(obs.value)}"
-                " (a typo in its name, or a value no observation rule accepts?)",
-                obs.loc,
-            )
+            unread.append((f"{to_text(obs.key)} ~= {to_text(obs.value)}", obs.loc))
+    if unread:
+        text, loc = unread[0]
+        raise UnreadObservationError(
+            f"no rule reads the observation {text} (a typo in its name, or a value no observation rule accepts?)",
+            loc, unread=tuple(unread))
 
 
 def observation_hint(rules: Sequence[TimedRule], var: Value) -> str:
