@@ -269,10 +269,13 @@ class Stepper:
         cov = self.cov
         if name == "next" and self._frame(k, ri):
             return  # "otherwise it keeps its value": dead exactly where an earlier rule changes it, as meant
+        cpds = self.model.interm_cpds if name == "interm" else self.model.next_cpds
         for rj in np.unique(first[earlier]):
             pair = ((name, k, int(rj)), (name, k, ri))
             if pair in cov.overlaps:
                 continue
+            if self.model.language == "rddl" and cpds[k].rules[int(rj)].source == cpds[k].rules[ri].source:
+                continue  # the branches of one RDDL cpf: its if-then-else orders them
             rows = np.flatnonzero(earlier & (first == rj))
             differ = self._differ(by_rule[rj], outs, batch.take(rows), table)
             if differ.any():

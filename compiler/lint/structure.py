@@ -86,15 +86,22 @@ def _reads(model: Model):
 
 
 def variable_findings(model: Model, out: Collector) -> None:
+    """A finding per declaration (first rule) all of whose ground variables nothing reads."""
     read = _reads(model)
+    groups: dict = {}
     for layer, variables, cpds in (("state", model.state_vars, model.next_cpds),
                                    ("interm", model.interm_vars, model.interm_cpds)):
         for k, var in enumerate(variables):
-            if (layer, k) in read or not cpds[k].rules:
+            if not cpds[k].rules:
                 continue
             loc = var.source or cpds[k].rules[0].source
-            out.add("unread-variable", loc, f"{name(model, var.name)} is set and never read (no rule, precondition,"
-                    " reward or stop condition tests it)", subject=name(model, var.name))
+            groups.setdefault(loc, []).append((layer, k, var))
+    for loc, members in groups.items():
+        if any((layer, k) in read for layer, k, _var in members):
+            continue
+        shown = name(model, members[0][2].name)
+        out.add("unread-variable", loc, f"{shown} is set and never read (no rule, precondition, reward or stop"
+                " condition tests it)", subject=shown, group=loc, count=len(members))
 
 
 def action_dependence(model: Model) -> tuple[list[bool], list[bool]]:
@@ -125,14 +132,19 @@ def rddl_findings(model: Model, cov: Coverage, out: Collector) -> None:
     if model.language != "rddl":
         return
     _interm, nxt = action_dependence(model)
+    groups: dict = {}
     for j, var in enumerate(model.state_vars):
         cpd = model.next_cpds[j]
-        if nxt[j] or cpd.default.generated:
-            continue
+        if cpd.default.generated:
+            continue  # no cpf (--persistence)
         loc = cpd.rules[0].source if cpd.rules else (cpd.default.source or var.source)
-        out.add("action-independent", loc, f"the cpf of {name(model, var.name)}' never reads an action (directly or"
-                " through the fluents it reads): no action changes its outcome", subject=name(model, var.name),
-                group=("action-independent", loc))
+        groups.setdefault(loc, []).append(j)
+    for loc, members in groups.items():
+        if any(nxt[j] for j in members):
+            continue  # a cpf is one formula: some ground instance reads the action
+        shown = name(model, model.state_vars[members[0]].name)
+        out.add("action-independent", loc, f"the cpf of {shown}' never reads an action (directly or through the"
+                " fluents it reads): no action changes its outcome", subject=shown, group=loc, count=len(members))
     for i, ex in cov.invariants.items():
         inv = model.invariants[i]
         out.add("invariant", inv.source, f"the state-invariant {expr_text(model, inv.condition)} is violated in a"

@@ -50,7 +50,7 @@ have(O):t+1 ~ finite([0.9:P, 0.05:mbot, 0.05:none]) := action(deliver(O,P)).
 have(O):t+1 ~ finite([0.9:mbot, 0.05:P, 0.05:none]) := action(receive(O,P)).
 have(O):t+1 ~ finite([0.7:mbot, 0.3:none]) := action(grasp(O)), near(O):t ~= true.
 % the helper picks the object up where it lies
-have(O):t+1 ~ val(P) :=
+have(O):t+1 ~ val(P) :=  % check: intended overlap: the robot's own grasp decides have(O) in the step it grasps; a pending helper picks the object up in a later step
     helping(P):t, have(O):t ~= none, located(P):t ~= R, located(O):t ~= R.
 
 % --- the request for help ---------------------------------------------------------

@@ -47,7 +47,7 @@ robot_state:t+1 ~ val(idle) := action(navigate(_)).
 
 % a call is answered by starting a conversation, persists w.p. 0.9 otherwise
 called:t+1 ~ val(none) := action(respond(P, ready_to_help)), robot_state:t+1 ~= conversation(P).
-called:t+1 ~ finite([0.9:P, 0.1:none]) := called:t ~= P, person(P).
+called:t+1 ~ finite([0.9:P, 0.1:none]) := called:t ~= P, person(P).  % check: intended overlap: answering a call ends it; otherwise the call persists w.p. 0.9
 called:t+1 ~ finite(Weights) := called:t ~= none, call_weights(Weights).
 
 % in conversation the person states what they want

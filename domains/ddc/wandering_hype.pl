@@ -66,7 +66,7 @@ robot_state:t+1 ~ val(S) := action(respond(_,_,_)), robot_state:t ~= S.
 
 % called
 called:t+1 ~ val(none) := action(respond(P, ready_to_help)), robot_state:t+1 ~= conversation(P).
-called:t+1 ~ finite([0.9:P, 0.1:none]) := called:t ~= P, person(P).
+called:t+1 ~ finite([0.9:P, 0.1:none]) := called:t ~= P, person(P).  % check: intended overlap: answering a call ends it; otherwise the call persists w.p. 0.9
 called:t+1 ~ finite(Weights) := called:t ~= none, call_weights(Weights).
 
 % goal
