@@ -694,6 +694,72 @@ def _print_run_summary(data: dict) -> None:
     _console().print(table, highlight=False)
 
 
+@cli.command("check", cls=RegistryCommand)
+@model_argument
+@instance_argument
+@click.option("--max-states", type=int, default=None,
+              help="Enumerate at most this many reachable states, then sample instead; default 100,000.")
+@click.option("--episodes", type=int, default=None, help="Rollouts when sampling; default 2,000.")
+@click.option("--sample", is_flag=True, help="Sample rollouts even where the states would enumerate.")
+@click.option("--seed", type=int, default=0, show_default=True, help="Random seed of the rollouts.")
+@click.option("--json", "as_json", is_flag=True, help="Print the findings as JSON.")
+@click.option("-v", "--verbose", is_flag=True, help="List what the compiler skipped or grounded in Python.")
+@handles_errors
+@bounded
+def check_cmd(model, instance, declared, max_states, episodes, sample, seed, as_json, verbose):
+    """Lint MODEL over its reachable (state, action) pairs: gaps, overlaps, dead rules, unreachable goals, ...
+
+    Each finding names the rule's file:line and one example state and
+    action. Exit 0 when nothing is found, 8 when something is; a finding a
+    `check: intended KIND: why` comment on the rule's line explains is
+    listed, and does not count.
+    """
+    from .compiler.lint import DEFAULT_EPISODES, DEFAULT_MAX_STATES, Settings, check
+    from .errors import FINDINGS_EXIT_CODE
+
+    _at_least("--max-states", max_states, 1)
+    _at_least("--episodes", episodes, 1)
+    _at_least("--seed", seed, 0)
+    settings = Settings(max_states or DEFAULT_MAX_STATES, episodes or DEFAULT_EPISODES, seed, sample)
+    report = check(model, instance, declared.compile_options(), settings)
+    _notes(report.compiled, verbose)
+    if as_json:
+        _emit_json(report.to_json())
+    else:
+        click.echo(report.text())
+    if report.defects:
+        sys.exit(FINDINGS_EXIT_CODE)
+
+
+@cli.command("explain", cls=RegistryCommand)
+@model_argument
+@instance_argument
+@click.option("--state", "state_text", default=None, metavar="STATE",
+              help="var=value pairs, comma-separated (or a file of them, one a line); default: the start state.")
+@click.option("--action", "action_text", default=None, metavar="ACTION",
+              help="The action; without it, which actions are admissible in the state and why not.")
+@click.option("--json", "as_json", is_flag=True, help="Print the explanation as JSON.")
+@click.option("-v", "--verbose", is_flag=True, help="List what the compiler skipped or grounded in Python.")
+@handles_errors
+@bounded
+def explain_cmd(model, instance, declared, state_text, action_text, as_json, verbose):
+    """Which rule (file:line) decides every variable and the reward in one state under one action, and why
+    the others do not."""
+    from .compiler import compile_file
+    from .compiler.lint.explain import explain, explain_text, parse_action, parse_state
+
+    compiled = compile_file(model, instance, declared.compile_options())
+    _notes(compiled, verbose)
+    m = compiled.model
+    state = parse_state(m, state_text)
+    action = None if action_text is None else parse_action(m, action_text)
+    result = explain(m, state, action)
+    if as_json:
+        _emit_json(result)
+    else:
+        click.echo(explain_text(result))
+
+
 def main(argv=None):
     """Console-script entry point.
 

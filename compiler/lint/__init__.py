@@ -21,7 +21,7 @@ from .findings import KINDS, Collector, Finding
 from .reach import DEFAULT_EPISODES, DEFAULT_MAX_STATES, Exploration, explore
 from .report import Report, mark_intended
 
-__all__ = ["KINDS", "DEFAULT_EPISODES", "DEFAULT_MAX_STATES", "Finding", "Report", "check", "check_model"]
+__all__ = ["KINDS", "DEFAULT_EPISODES", "DEFAULT_MAX_STATES", "Finding", "Report", "Settings", "check", "check_model"]
 
 
 @dataclass(frozen=True)
