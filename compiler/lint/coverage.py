@@ -77,6 +77,9 @@ class Stepper:
         self.doms = [v.domain for v in model.action_vars]
         self._prepared: dict[int | None, tuple] = {}
         self._frames: dict[tuple[int, int], bool] = {}
+        self._rules: dict = {}
+        self._plans: dict = {}
+        self.work = 0  # rule conditions evaluated (rows x rules): the exact search's budget
         self.terminal_fn = self.compiler.bool_fn(model.terminal)
         self.terminal_layer = reward_key_layer(model)
 
@@ -95,27 +98,45 @@ class Stepper:
         pre = None if a is None else self.compiler.bool_fn(fold(m.actions[a].precondition))
         layers = []
         if a is not None:
+            values = [dom[i] for dom, i in zip(self.doms, m.actions[a].assignment)]
             for name, cpds, tables in (("interm", m.interm_cpds, self.tables.interm),
                                        ("next", m.next_cpds, self.tables.state)):
                 per_var = []
                 for k, cpd in enumerate(cpds):
                     rules = []
                     for ri, rule in enumerate(cpd.rules):
-                        c = fold(rule.condition)
-                        if c == FALSE:
-                            continue
-                        outs = [self._outcome(fold(o.prob), fold(o.value), tables[k]) for o in rule.dist.outcomes]
-                        rules.append((ri, self.compiler.bool_fn(c), outs))
+                        compiled = self._rule(name, k, ri, rule, tables[k])
+                        if _admits(compiled[0], values):
+                            rules.append((ri, compiled[1], compiled[2], compiled[3]))
                     per_var.append(rules)
                 layers.append((name, per_var, tables))
         reward = m.reward if a is not None else m.terminal_reward
         rlayer = "reward" if a is not None else self.terminal_layer
         terms = []
         for ti, t in enumerate(reward.terms):
+            if a is not None:
+                if _admits(action_tests(t.condition), values):
+                    terms.append((ti, self.compiler.bool_fn(t.condition)))
+                continue
             c = fold(t.condition)
             if c != FALSE:
                 terms.append((ti, self.compiler.bool_fn(c)))
         return pre, layers, (rlayer, reward.mode, terms)
+
+    def _rule(self, name, k, ri, rule, table):
+        """(action tests, condition function, outcomes) of one rule, compiled once for every action.
+
+        A rule's top-level tests of the action decide, without folding, whether
+        it can hold under an action; the rest of the condition is evaluated with
+        the action's values in the batch.
+        """
+        key = (name, k, ri)
+        hit = self._rules.get(key)
+        if hit is None:
+            outs = [self._outcome(o.prob, o.value, table) for o in rule.dist.outcomes]
+            hit = self._rules[key] = (action_tests(rule.condition), self.compiler.bool_fn(rule.condition), outs,
+                                      _lookup_tests(rule.condition, self.tables))
+        return hit
 
     def _outcome(self, prob, value, table):
         from ..ir.expr import Const
@@ -208,23 +229,32 @@ class Stepper:
         n = batch.n
         first = np.full(n, -1, dtype=np.int64)
         by_rule = {}
-        for ri, cond, outs in rules:
-            key = (name, k, ri)
-            if key not in cov.evaluated:
-                cov.note(cov.evaluated, key, batch.cur, np.arange(min(n, 1)), a)
-            c = full(cond(batch), n, bool)
-            if not c.any():
-                continue
-            rows = np.flatnonzero(c)
-            cov.note(cov.matched, key, batch.cur, rows, a)
-            earlier = c & (first >= 0)
-            if earlier.any():
-                self._overlaps(name, k, ri, outs, first, earlier, by_rule, table, batch, a)
-            new = c & (first < 0)
-            if new.any():
-                first[new] = ri
-                by_rule[ri] = outs
-                cov.note(cov.fired, key, batch.cur, np.flatnonzero(new), a)
+        plan_key = (a, name, k)
+        plan = self._plans.get(plan_key)
+        if plan is None:
+            plan = self._plans[plan_key] = _Plan(rules, self.model, self.tables)
+            for ri, *_rest in rules:
+                if (name, k, ri) not in cov.evaluated:
+                    cov.note(cov.evaluated, (name, k, ri), batch.cur, np.arange(min(n, 1)), a)
+        matches = plan.evaluate(batch)
+        self.work += n * (plan.n_rules + 1)
+        if n and plan.n_rules:
+            has = matches.any(axis=1)
+            fpos = np.argmax(matches, axis=1)
+            first = np.where(has, plan.ris[fpos], -1)
+            for pos in np.flatnonzero(matches.any(axis=0)):
+                key = (name, k, int(plan.ris[pos]))
+                if key not in cov.matched:
+                    cov.note(cov.matched, key, batch.cur, np.flatnonzero(matches[:, pos])[:1], a)
+            for pos in np.unique(fpos[has]):
+                ri = int(plan.ris[pos])
+                by_rule[ri] = rules[pos][2]
+                if (name, k, ri) not in cov.fired:
+                    cov.note(cov.fired, (name, k, ri), batch.cur, np.flatnonzero(has & (fpos == pos))[:1], a)
+            later = matches & (np.arange(plan.n_rules)[None, :] > fpos[:, None])
+            for pos in np.flatnonzero(later.any(axis=0)):
+                self._overlaps(name, k, int(plan.ris[pos]), rules[pos][2], first, later[:, pos], by_rule, table,
+                               batch, a)
         rows_out, idx_out, p_out = [], [], []
         for ri in np.unique(first[first >= 0]):
             rows = np.flatnonzero(first == ri)
@@ -340,6 +370,125 @@ class Stepper:
                 self.cov.terminal = Example(tuple(int(x) for x in states[0]), None)
             _pre, _layers, reward = self.prepared(None)
             self.reward(reward, Batch(states), None)
+
+
+class _Plan:
+    """The conditions of one variable's rules under one action, evaluated together.
+
+    Most ground DDC conditions are conjunctions of tests of one variable
+    against constants (``x == v``, ``\\+ x == v``, ``x`` one of several
+    values, defined or not): each such test is a lookup table over the
+    variable's value indices, and all the tests of all the rules are looked
+    up at once, then and-ed per rule. Other conditions run their compiled
+    closures.
+    """
+
+    def __init__(self, rules, model: Model, tables: Tables):
+        refs, tcol, luts, offsets, simple, complex_ = {}, [], [], [], [], []
+        for pos, (_ri, cond, _outs, tests) in enumerate(rules):
+            if not tests:
+                complex_.append((pos, cond))
+                continue
+            offsets.append(len(tcol))
+            for ref, lut in tests:
+                tcol.append(refs.setdefault((ref.layer, ref.index), len(refs)))
+                luts.append(lut)
+            simple.append(pos)
+        self.n_rules = len(rules)
+        self.ris = np.array([r[0] for r in rules], dtype=np.int64)
+        self.refs = list(refs)
+        self.tcol = np.array(tcol, dtype=np.int64)
+        width = max((lut.size for lut in luts), default=1)
+        self.luts = np.zeros((len(luts), width), dtype=bool)
+        for i, lut in enumerate(luts):
+            self.luts[i, :lut.size] = lut
+        self.rows = np.arange(len(luts))
+        self.offsets = np.array(offsets, dtype=np.int64)
+        self.simple = np.array(simple, dtype=np.int64)
+        self.complex = complex_
+
+    def evaluate(self, batch: Batch) -> np.ndarray:
+        n = batch.n
+        out = np.zeros((n, self.n_rules), dtype=bool)
+        if self.simple.size and n:
+            cols = np.empty((n, len(self.refs)), dtype=np.int64)
+            for j, (layer, index) in enumerate(self.refs):
+                cols[:, j] = batch.column(layer, index)
+            tests = self.luts[self.rows, cols[:, self.tcol]]
+            out[:, self.simple] = np.logical_and.reduceat(tests, self.offsets, axis=1)
+        for pos, cond in self.complex:
+            out[:, pos] = full(cond(batch), n, bool)
+        return out
+
+
+def _lookup_tests(expr, tables: Tables):
+    """``expr`` as (ref, lookup table over its value indices + undefined) conjuncts, or None."""
+    from ..ir.expr import And, Cmp, Const, Defined, Not, Or, Ref
+
+    def one(e):
+        negate = False
+        if isinstance(e, Not):
+            negate, e = True, e.arg
+        if isinstance(e, Defined):
+            ref = e.ref
+            t = tables.layer(ref.layer)[ref.index]
+            lut = np.ones(t.size + 1, dtype=bool)
+            lut[t.size] = False
+        else:
+            tests = e.args if isinstance(e, Or) else (e,)
+            if not tests or not all(isinstance(x, Cmp) and x.op in ("==", "!=") and isinstance(x.left, Ref)
+                                    and isinstance(x.right, Const) for x in tests):
+                return None
+            ref = tests[0].left
+            if any(x.left != ref for x in tests) or (len(tests) > 1 and any(x.op != "==" for x in tests)):
+                return None
+            t = tables.layer(ref.layer)[ref.index]
+            lut = np.zeros(t.size + 1, dtype=bool)
+            for x in tests:
+                v = x.right.value
+                if t.kind == BOOL and not isinstance(v, bool):
+                    return None
+                if t.kind == SYM and is_numeric(v) and not isinstance(v, bool):
+                    return None
+                k = t.index_of_value(v)
+                if x.op == "==":
+                    if k >= 0:
+                        lut[k] = True
+                else:
+                    lut[:t.size] = True
+                    if k >= 0:
+                        lut[k] = False
+        if ref.layer not in (Layer.CUR, Layer.INTERM, Layer.NEXT, Layer.ACTION):
+            return None
+        return ref, (~lut if negate else lut)
+
+    parts = expr.args if isinstance(expr, And) else (expr,)
+    out = []
+    for p in parts:
+        got = one(p)
+        if got is None:
+            return None
+        out.append(got)
+    return out
+
+
+def action_tests(cond) -> tuple:
+    """The top-level conjuncts of ``cond`` that test an action variable: ((index, allowed values), ...)."""
+    from ..ir.expr import And, Cmp, Const, Or, Ref
+
+    out = []
+    for part in (cond.args if isinstance(cond, And) else (cond,)):
+        tests = part.args if isinstance(part, Or) else (part,)
+        if tests and all(isinstance(t, Cmp) and t.op == "==" and isinstance(t.left, Ref)
+                         and t.left.layer is Layer.ACTION and isinstance(t.right, Const) for t in tests):
+            idx = {t.left.index for t in tests}
+            if len(idx) == 1:
+                out.append((idx.pop(), frozenset(t.right.value for t in tests)))
+    return tuple(out)
+
+
+def _admits(tests, values) -> bool:
+    return all(values[i] in allowed for i, allowed in tests)
 
 
 def is_frame_rule(rule, j: int) -> bool:

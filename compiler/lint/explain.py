@@ -156,12 +156,12 @@ def _step(model: Model, stepper: Stepper, compiler: Compiler, rows: np.ndarray, 
                      "layer": "per-step" if layer == "interm" else "next"}
             firsts = np.full(batch.n, -1, np.int64)
             conds = {}
-            for ri, cond, _outs in rules:
+            for ri, cond, _outs, _tests in rules:
                 c = np.broadcast_to(np.asarray(cond(batch), dtype=bool), (batch.n,))
                 conds[ri] = c
                 firsts[(firsts < 0) & c] = ri
             decided, others = [], []
-            for ri, _cond, _outs in rules:
+            for ri, _cond, _outs, _tests in rules:
                 rule = cpds[k].rules[ri]
                 mass = float(prob[firsts == ri].sum())
                 if mass > 0:

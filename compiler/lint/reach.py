@@ -22,6 +22,9 @@ from .coverage import Coverage, Example, Stepper
 
 DEFAULT_MAX_STATES = 100_000
 DEFAULT_EPISODES = 2_000
+# rule conditions evaluated (rows x rules) before the exact search gives way to sampling: the
+# shipped domains need up to 9.3 million; a deterministic budget, not a clock
+DEFAULT_MAX_WORK = 30_000_000
 DEFAULT_SAMPLE_HORIZON = 40  # the rollouts' length when the model has no horizon
 _CHUNK = 4096
 
@@ -58,8 +61,8 @@ def explore(model: Model, max_states: int = DEFAULT_MAX_STATES, episodes: int = 
     if not sample:
         try:
             return _exact(model, max_states, seed)
-        except _TooManyStates:
-            note = f"more than {max_states} reachable states: sampled instead (--max-states raises the budget)"
+        except _TooManyStates as exc:
+            note = f"{exc}: sampled instead (--max-states raises the budget)"
     else:
         note = "sampled, as asked"
     return _sampled(model, episodes, seed, note)
@@ -130,14 +133,23 @@ def _visit(model: Model, stepper: Stepper, states: np.ndarray):
     return live, app
 
 
-def _exact(model: Model, max_states: int, seed: int) -> Exploration:
+def _exact(model: Model, max_states: int, seed: int, max_work: int | None = None) -> Exploration:
     cov = Coverage()
     stepper = Stepper(model, cov, np.random.default_rng(seed))
     keys = _Keys(model)
     frontier = keys.new_rows(initial_rows(model))
-    while frontier.shape[0]:
+    # the work budget grows with the state budget (the default 100,000 states: DEFAULT_MAX_WORK)
+    max_work = max_work or DEFAULT_MAX_WORK * max(1, max_states // DEFAULT_MAX_STATES)
+
+    def over() -> None:
         if keys.count() > max_states:
-            raise _TooManyStates()
+            raise _TooManyStates(f"more than {max_states} reachable states")
+        if stepper.work > max_work:
+            raise _TooManyStates(f"more than {max_work:,} rule evaluations before the reachable states were"
+                                 f" all found ({keys.count()} so far)")
+
+    while frontier.shape[0]:
+        over()
         live, app = _visit(model, stepper, frontier)
         successors = []
         for a in range(len(model.actions)):
@@ -145,8 +157,7 @@ def _exact(model: Model, max_states: int, seed: int) -> Exploration:
             for lo in range(0, rows.shape[0], _CHUNK):
                 nxt, _base, _prob = stepper.expand(rows[lo:lo + _CHUNK], a)
                 successors.append(keys.new_rows(nxt))
-                if keys.count() > max_states:
-                    raise _TooManyStates()
+                over()
         frontier = np.concatenate(successors) if successors else frontier[:0]
     cov.states = keys.count()
     return Exploration(cov, True, cov.states, cov.pairs)

@@ -94,9 +94,13 @@ def _gaps(model: Model, cov: Coverage, out: Collector) -> None:
         why = {DefaultKind.UNDEF: "it becomes undefined (HYPE drops it from the state)",
                DefaultKind.ERROR: "the model has no value for it (an error when solving)"}.get(
             cpd.default.kind, "it becomes undefined")
-        loc = cpd.default.source or var.source or (cpd.rules[0].source if cpd.rules else None)
-        out.add("gap", loc, f"no rule of {name(model, var.name)} matches: {why}", ex,
-                subject=name(model, var.name))
+        # at the variable's first rule: where the missing rule belongs
+        loc = (cpd.rules[0].source if cpd.rules else None) or var.source or cpd.default.source
+        declared = ""
+        if cpd.default.source is not None and cpd.default.source != loc and cpd.default.kind is DefaultKind.UNDEF:
+            declared = f" (undefined by default: {cpd.default.source})"
+        out.add("gap", loc, f"no rule of {name(model, var.name)} matches: {why}{declared}", ex,
+                subject=name(model, var.name), group=loc)
 
 
 def _overlaps(model: Model, cov: Coverage, out: Collector) -> None:
@@ -135,15 +139,31 @@ def _real_step_only(model: Model, rule) -> bool:
     return False
 
 
+def _pays_at_stop(model: Model, key) -> bool:
+    """A reward rule that holds only in stop states (``reward:t ~ val(100) := stop:t``)."""
+    from ..ir.expr import FALSE, And, Or
+
+    _var, terms = _layer_rules(model, key[0], key[1])
+    cond = terms[key[2]].condition
+    if model.terminal == FALSE:
+        return False
+    stops = model.terminal.args if isinstance(model.terminal, Or) else (model.terminal,)
+    parts = cond.args if isinstance(cond, And) else (cond,)
+    return cond == model.terminal or cond in stops or any(p == model.terminal or p in stops for p in parts)
+
+
 def _unused(model: Model, cov: Coverage, out: Collector, compiler: Compiler, terminal_layer: str) -> None:
     overlapped = {late for (_early, late) in cov.overlaps}
     by_clause: dict = {}
     for key, loc in _all_keys(model, terminal_layer):
         group = loc if loc is not None else key
         by_clause.setdefault((key[0] in ("reward", "terminal"), group), []).append(key)
+    stop_unreached = cov.terminal is None
     for (is_reward, group), keys in by_clause.items():
         if any(k in cov.fired for k in keys):
             continue
+        if is_reward and stop_unreached and all(_pays_at_stop(model, k) for k in keys):
+            continue  # the stop-unreachable finding says why
         matched = [k for k in keys if k in cov.matched]
         loc = group if isinstance(group, Location) else None
         if is_reward:

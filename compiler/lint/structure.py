@@ -52,7 +52,12 @@ def action_findings(model: Model, cov: Coverage, out: Collector) -> None:
 def stop_findings(model: Model, cov: Coverage, out: Collector) -> None:
     from ..ir.expr import FALSE
 
-    if model.terminal == FALSE or cov.terminal is not None:
+    if model.terminal == FALSE:
+        if model.terminal_source is not None:
+            out.add("stop-unreachable", model.terminal_source, "the stop condition can never hold: no instance of"
+                    " it grounds (a value it tests is never set?)", _start(model))
+        return
+    if cov.terminal is not None:
         return
     out.add("stop-unreachable", model.terminal_source, "the stop condition holds in no state reachable from the"
             f" start: {expr_text(model, model.terminal)}", _start(model))
