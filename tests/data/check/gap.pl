@@ -12,7 +12,7 @@ adm(action(wait)):t := true.
 
 at:t+1 ~ finite([0.9:P, 0.1:Q]) := action(go(P)), at:t ~= Q.
 :- symbio_undefined(carrying).
-carrying:t+1 ~ finite([0.8:true, 0.2:false]) := action(buy).
+carrying:t+1 ~ finite([0.8:true, 0.2:false]) := action(buy).  % <- planted
 carrying:t+1 ~ val(C) := action(go(_)), carrying:t ~= C.
 
 stop:t := carrying:t ~= true, at:t ~= home.

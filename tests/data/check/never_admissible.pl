@@ -9,7 +9,7 @@ carrying:0 ~ val(false).
 adm(action(go(P))):t := place(P), \+ at:t ~= P.
 adm(action(buy)):t := at:t ~= shop, carrying:t ~= false.
 adm(action(wait)):t := true.
-adm(action(unpack)):t := carrying:t ~= true, at:t ~= home.
+adm(action(unpack)):t := carrying:t ~= true, at:t ~= home.  % <- planted
 
 at:t+1 ~ finite([0.9:P, 0.1:Q]) := action(go(P)), at:t ~= Q.
 carrying:t+1 ~ finite([0.8:true, 0.2:false]) := action(buy).

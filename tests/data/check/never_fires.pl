@@ -11,7 +11,7 @@ adm(action(buy)):t := at:t ~= shop, carrying:t ~= false.
 adm(action(wait)):t := true.
 
 at:t+1 ~ finite([0.9:P, 0.1:Q]) := action(go(P)), at:t ~= Q.
-at:t+1 ~ val(home) := action(buy), at:t ~= home.
+at:t+1 ~ val(home) := action(buy), at:t ~= home.  % <- planted
 carrying:t+1 ~ finite([0.8:true, 0.2:false]) := action(buy).
 
 stop:t := carrying:t ~= true, at:t ~= home.

@@ -17,6 +17,6 @@ stop:t := carrying:t ~= true, at:t ~= home.
 
 reward:t ~ val(50) := stop:t.
 reward:t ~ val(-2) := action(go(_)).
-reward:t ~ val(10) := action(buy), at:t ~= home.
+reward:t ~ val(10) := action(buy), at:t ~= home.  % <- planted
 reward:t ~ val(-5) := action(buy).
 reward:t ~ val(-1) := action(wait).

@@ -11,8 +11,8 @@ adm(action(buy)):t := at:t ~= shop, carrying:t ~= false.
 adm(action(wait)):t := true.
 
 at:t+1 ~ finite([0.9:P, 0.1:Q]) := action(go(P)), at:t ~= Q.
-carrying:t+1 ~ val(true) := action(buy), at:t ~= shop.
-carrying:t+1 ~ finite([0.8:true, 0.2:false]) := action(buy).
+carrying:t+1 ~ val(true) := action(buy), at:t ~= shop.  % <- planted (earlier)
+carrying:t+1 ~ finite([0.8:true, 0.2:false]) := action(buy).  % <- planted
 
 stop:t := carrying:t ~= true, at:t ~= home.
 

@@ -11,7 +11,7 @@ adm(action(buy)):t := at:t ~= shop, carrying:t ~= false.
 adm(action(wait)):t := true.
 
 at:t+1 ~ finite([0.9:P, 0.1:Q]) := action(go(P)), at:t ~= Q.
-carrying:t+1 ~ finite([0.8:true, 0.3:false]) := action(buy).
+carrying:t+1 ~ finite([0.8:true, 0.3:false]) := action(buy).  % <- planted
 
 stop:t := carrying:t ~= true, at:t ~= home.
 

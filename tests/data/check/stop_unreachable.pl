@@ -13,7 +13,7 @@ adm(action(wait)):t := true.
 at:t+1 ~ finite([0.9:P, 0.1:Q]) := action(go(P)), at:t ~= Q.
 carrying:t+1 ~ finite([0.8:true, 0.2:false]) := action(buy).
 
-stop:t := carrying:t ~= yes, at:t ~= home.
+stop:t := carrying:t ~= yes, at:t ~= home.  % <- planted
 
 reward:t ~ val(50) := stop:t.
 reward:t ~ val(-2) := action(go(_)).

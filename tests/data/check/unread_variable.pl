@@ -12,7 +12,7 @@ adm(action(wait)):t := true.
 
 at:t+1 ~ finite([0.9:P, 0.1:Q]) := action(go(P)), at:t ~= Q.
 carrying:t+1 ~ finite([0.8:true, 0.2:false]) := action(buy).
-mood:t+1 ~ finite([0.5:happy, 0.5:sad]) := true.
+mood:t+1 ~ finite([0.5:happy, 0.5:sad]) := true.  % <- planted
 mood:0 ~ val(happy).
 
 stop:t := carrying:t ~= true, at:t ~= home.
