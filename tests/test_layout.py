@@ -81,7 +81,8 @@ def imports(mod: str) -> list[tuple[str, list[str], int]]:
 
 def layer(mod: str) -> str:
     for prefix, name in (("compiler.ir", "ir"), ("compiler.mdp", "mdp"), ("compiler.ddc", "ddc"),
-                         ("compiler.rddl", "rddl"), ("backends", "backends"), ("runtime", "runtime")):
+                         ("compiler.rddl", "rddl"), ("compiler.lint", "lint"), ("backends", "backends"),
+                         ("runtime", "runtime")):
         if mod == prefix or mod.startswith(prefix + "."):
             return name
     return mod or "symbio"
@@ -95,6 +96,8 @@ ALLOWED = {
     "ddc": {"ir", "mdp", "errors", "files", "options", "compiler.timers", "compiler.frontends"},
     "rddl": {"ir", "mdp", "errors", "files", "options", "compiler.timers", "compiler.frontends"},
     "backends": {"ir", "mdp", "errors", "memory", "options"},
+    # symbio check: evaluates the compiled model; DDC's observation files for an unread observation
+    "lint": {"ir", "mdp", "ddc", "errors", "files", "compiler", "compiler.frontends"},
     # sessions sit on top: any front end (DDC's sensors), the compiler, the backends; never the CLI
     "runtime": {"ir", "mdp", "ddc", "rddl", "backends", "errors", "files", "options", "compiler",
                 "compiler.frontends", "compiler.timers"},
