@@ -43,6 +43,7 @@ PLANTED = {
     "action_independent.rddl": "action-independent",
     "invariant.rddl": "invariant",
     "stop_unreachable.rddl": "stop-unreachable",
+    "probabilities.rddl": "probabilities",
 }
 
 
@@ -64,7 +65,7 @@ def _check(name: str, **settings):
 
 
 def test_every_kind_has_a_planted_defect():
-    assert set(PLANTED.values()) == set(KINDS) - {"gap"} | {"gap"}
+    assert set(PLANTED.values()) == set(KINDS)
 
 
 @pytest.mark.parametrize("name", ["clean.pl", "clean.rddl"])
@@ -87,7 +88,7 @@ def test_a_planted_defect_is_reported_alone_at_its_line(name):
     if name == "overlap.pl":
         assert finding.related.line == _marked(os.path.join(CORPUS, name), "<- planted (earlier)")
     # one concrete example: a state (and the action, where the finding is about a step)
-    if PLANTED[name] not in ("unread-variable", "unread-observation", "action-independent", "probabilities"):
+    if PLANTED[name] not in ("unread-variable", "unread-observation", "action-independent") and name != "probabilities.pl":
         assert finding.state and finding.state.startswith("{")
     if PLANTED[name] in ("gap", "overlap", "shadowed-reward", "never-fires", "never-admissible"):
         assert finding.action
@@ -100,6 +101,8 @@ def test_the_examples_are_the_states_where_it_happens():
     assert overlap.action == "buy" and "at=shop" in overlap.state
     invariant = _check("invariant.rddl").defects[0]
     assert invariant.state == "{on=true, broken=true}"
+    sums = _check("probabilities.rddl").defects[0]  # state-dependent: only evaluation shows it
+    assert "sum to 1.1" in sums.message and sums.action == "noop"
 
 
 def test_sampling_finds_the_planted_overlap_too():
