@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...errors import ModelError
-from ..ir.expr import And, Arith, Call, Cmp, Const, Defined, Expr, Ite, Layer, Neg, Not, Or, Ref
+from ..ir.expr import And, Arith, Call, Cmp, Const, Defined, Expr, Ite, Layer, Neg, Not, Or, Ref, refs
 from ..ir.model import Categorical, Model
 from ..mdp.evaluate import Batch, Compiler, full
 from .findings import name
@@ -69,8 +69,18 @@ def dist_text(model: Model, dist: Categorical) -> str:
     return "[" + ", ".join(parts) + "]"
 
 
-def failing_part(compiler: Compiler, cond: Expr, batch: Batch) -> Expr | None:
-    """The first conjunct of ``cond`` that is false on the single row of ``batch`` (None: it holds)."""
+def failing_part(compiler: Compiler, cond: Expr, batch: Batch, state_only: bool = False) -> Expr | None:
+    """The first conjunct of ``cond`` that is false on the single row of ``batch`` (None: it holds).
+
+    With ``state_only``, only conjuncts that read the state and the action
+    count (the batch has no values of the step's own variables).
+    """
+    if state_only and not _state_only(cond):
+        parts = cond.args if isinstance(cond, And) else ()
+        for part in parts:
+            if _state_only(part) and not _holds(compiler, part, batch):
+                return part
+        return None
     if _holds(compiler, cond, batch):
         return None
     if isinstance(cond, And):
@@ -78,6 +88,10 @@ def failing_part(compiler: Compiler, cond: Expr, batch: Batch) -> Expr | None:
             if not _holds(compiler, part, batch):
                 return failing_part(compiler, part, batch) if isinstance(part, And) else part
     return cond
+
+
+def _state_only(e: Expr) -> bool:
+    return all(r.layer in (Layer.CUR, Layer.ACTION) for r in refs(e))
 
 
 def _holds(compiler: Compiler, e: Expr, batch: Batch) -> bool:

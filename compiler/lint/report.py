@@ -91,6 +91,7 @@ class Report:
             "pairs": e.pairs,
             "episodes": e.episodes or None,
             "note": e.note or None,
+            "sampled_findings_may_be_reachable": not e.exact,
             "time_s": self.time_s,
         }
 
@@ -106,6 +107,9 @@ class Report:
         if self.intended:
             summary += f", {len(self.intended)} marked intended"
         lines.append(f"{summary}; {self.coverage_line()}")
+        if not self.exploration.exact:
+            lines.append("note: sampled, not enumerated: what the episodes did not reach (a rule that never fired, an"
+                         " action never admissible, a stop never reached) may still be reachable")
         return "\n".join(lines)
 
 

@@ -20,9 +20,11 @@ from __future__ import annotations
 
 import re
 
+import numpy as np
+
 from ...errors import Location
 from ..ir.model import DefaultKind, Model, RewardMode
-from ..mdp.evaluate import Batch, Compiler
+from ..mdp.evaluate import Batch, Compiler, Tables
 from .coverage import Coverage, Example
 from .describe import dist_text, expr_text, failing_part
 from .findings import Collector, name
@@ -58,33 +60,26 @@ def _why_not(model: Model, compiler: Compiler, key, example: Example | None) -> 
     """`` (in the example, X fails)``: the first false part of the rule's condition there."""
     if example is None:
         return ""
-    var, rules = _layer_rules(model, key[0], key[1])
-    import numpy as np
-
+    _var, rules = _layer_rules(model, key[0], key[1])
     row = np.array([example.state], dtype=np.int64)
     action = None
     if example.action is not None:
         action = np.array([model.actions[example.action].assignment], dtype=np.int64).reshape(1, -1)
     batch = Batch(row, action, np.zeros((1, len(model.interm_vars)), np.int64),
                   np.zeros((1, len(model.state_vars)), np.int64))
-    part = failing_part(compiler, rules[key[2]].condition, batch)
+    # the example is a (state, action) pair: a part that reads the step's own values is not shown
+    part = failing_part(compiler, rules[key[2]].condition, batch, state_only=True)
     if part is None:
         return ""
     return f"; in the example, {expr_text(model, part)} is false"
 
 
 def rule_findings(model: Model, cov: Coverage, out: Collector, terminal_layer: str, warnings=()) -> None:
-    compiler = Compiler(cov_tables(model))
+    compiler = Compiler(Tables(model))
     _gaps(model, cov, out)
     _overlaps(model, cov, out)
     _unused(model, cov, out, compiler, terminal_layer)
     _sums(model, cov, out, warnings)
-
-
-def cov_tables(model: Model):
-    from ..mdp.evaluate import Tables
-
-    return Tables(model)
 
 
 def _gaps(model: Model, cov: Coverage, out: Collector) -> None:
