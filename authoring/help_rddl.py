@@ -335,7 +335,8 @@ def render_domain(d: Declarations, header: str | None = None) -> str:
         dist = ", ".join(f"@{ident(v)} : PRIOR(?q, @{ident(v)})" for v in values)
         w(f"        // the answer is drawn from the robot's belief")
         w(f"        known'(?q) = if ({told}) then Discrete(answer, {dist}) else known(?q);")
-    w(f"        paid' = paid | (stage == {last});")
+    w(f"        paid' = paid | (stage == {last});  // check: intended action-independent: it records that the"
+      " goal stage was reached; the actions reach it through stage")
     w("    };")
     w("")
     terms = ["(sum_{?p : person} [ asking(?p) * (PERSON-COST(?p) + PER-REQUEST * COUNT-VALUE(requests(?p))) ])"]

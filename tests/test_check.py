@@ -150,15 +150,21 @@ SHIPPED = [
     ("ddc/wandering_hype.pl", "ddc/scenarios/wandering_4.json"),
     ("rddl/wandering.rddl", "rddl/scenarios/wandering_1.rddl"),
     ("rddl/mission.rddl", "rddl/scenarios/mission_kitchen_1.rddl"),
+    # the help library's domains (issue 11): its per-step variables exist only in the steps that ask
+    ("ddc/help_coke.pl", "ddc/scenarios/help_coke_unknown.txt"),
+    ("ddc/help_tidy.pl", "ddc/scenarios/help_tidy_three.txt"),
+    ("ddc/help_mission.pl", None),  # its priors: the start of the mission
+    ("rddl/help_coke.rddl", "rddl/scenarios/help_coke_unknown.rddl"),
+    ("rddl/help_tidy.rddl", "rddl/scenarios/help_tidy_three.rddl"),
 ]
 
 
 def _shipped(domain, scenario):
     d = os.path.join(REPO, "domains", domain)
-    s = os.path.join(REPO, "domains", scenario)
+    s = os.path.join(REPO, "domains", scenario) if scenario else None
     if d.endswith(".rddl"):
         return check(d, s)
-    return check(d, None, {"observations": s})
+    return check(d, None, {"observations": s} if s else None)
 
 
 @pytest.mark.parametrize("domain,scenario", SHIPPED)

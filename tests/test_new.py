@@ -131,3 +131,18 @@ def test_help_types_parse_in_the_library_order():
     assert parse_help_types("none") == () == parse_help_types("")
     with pytest.raises(UsageError):
         parse_help_types("replacement,none")
+
+
+@pytest.mark.parametrize("language, help_types", [("ddc", "replacement"), ("ddc", "information"),
+                                                   ("ddc", "demonstration"),
+                                                   ("ddc", "replacement,information,demonstration"),
+                                                   ("rddl", "replacement,information,demonstration")])
+def test_what_new_writes_passes_symbio_check(tmp_path, symbio, language, help_types):
+    made = symbio("new", "fetch", "--language", language, "--help-types", help_types, cwd=tmp_path)
+    assert made.returncode == 0, made.stderr
+    checked = symbio("check", "fetch/fetch." + ("pl" if language == "ddc" else "rddl"), "--json", cwd=tmp_path)
+    assert checked.returncode == 0, checked.stdout
+    report = json.loads(checked.stdout)
+    assert report["clean"] and report["findings"] == []
+    # what the library's comments explain is still listed, with the reason
+    assert all(f["intended"] for f in report["intended"])

@@ -104,20 +104,21 @@ help_type(ask_demo(P, _), P, demonstration).
 asking(P, Type):t := action(A), help_type(A, P, Type).
 
 % --- will the person help? A latent mood, drawn at each request -----------------------
-mood(P):t ~ finite(D) := asking(P, _):t, mood_prior(P, D).
-answer(P):t ~ val(refuse) := asking(P, _):t, never_helps(P).
-answer(P):t ~ finite([R:refuse, A:agree]) :=
+mood(P):t ~ finite(D) := asking(P, _):t, mood_prior(P, D).  % check: intended gap: a mood is drawn only in a step that asks the person; nothing reads it otherwise
+% check: intended unread-variable: a person who never helps always answers refuse, which no rule needs to read
+answer(P):t ~ val(refuse) := asking(P, _):t, never_helps(P).  % check: intended gap: an answer exists only in a step that asks the person; nothing reads it otherwise
+answer(P):t ~ finite([R:refuse, A:agree]) :=  % check: intended gap: an answer exists only in a step that asks the person; nothing reads it otherwise
     asking(P, _):t, mood_prior(P, _), mood(P):t ~= M, refusal(M, R), A is 1 - R.
-answer(P):t ~ val(agree) := asking(P, _):t, \+ mood_prior(P, _).
+answer(P):t ~ val(agree) := asking(P, _):t, \+ mood_prior(P, _), \+ never_helps(P).  % check: intended gap: an answer exists only in a step that asks the person
 
 % --- how the current task turns out ----------------------------------------------------
-outcome(T):t ~ finite([C:success, F:failure]) :=
+outcome(T):t ~ finite([C:success, F:failure]) :=  % check: intended gap: a task's outcome exists only in the step that attempts it; nothing reads it otherwise
     action(do(T)), uses(T, K), skill(K):t ~= L, robot(R), capability(R, T, L, C), F is 1 - C.
-outcome(T):t ~ finite([C:success, F:failure]) :=
+outcome(T):t ~ finite([C:success, F:failure]) :=  % check: intended gap: a task's outcome exists only in the step that attempts it; nothing reads it otherwise
     action(do(T)), needs(T, Q), known(Q):t ~= V, robot(R), capability(R, T, V, C), F is 1 - C.
-outcome(T):t ~ finite([C:success, F:failure]) :=
+outcome(T):t ~ finite([C:success, F:failure]) :=  % check: intended gap: a task's outcome exists only in the step that attempts it; nothing reads it otherwise
     action(do(T)), robot(R), capability(R, T, C), F is 1 - C.
-outcome(T):t ~ finite([C:success, F:failure]) :=
+outcome(T):t ~ finite([C:success, F:failure]) :=  % check: intended gap: a task's outcome exists only in the step that attempts it; nothing reads it otherwise
     action(ask_replace(P, T)), answer(P):t ~= agree, capability(P, T, C), F is 1 - C.
 
 % --- the effects ---------------------------------------------------------------------------
