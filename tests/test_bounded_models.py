@@ -73,8 +73,9 @@ reward:t ~ val(N) := cnt:t ~= N.
     assert dumps(asp.model) == dumps(py.model)
     assert 2**31 in asp.model.state_vars[0].domain
     assert -(2**31) not in asp.model.state_vars[0].domain
-    notes = [n for n in asp.notes if "32 bits" in n]
-    assert len(notes) == 1 and "d.pl:2:" in notes[0] and "grounded in Python" in notes[0]
+    # the rule computes cnt from cnt in a cycle: Python grounds it step by step (exact integers)
+    notes = [n for n in asp.notes if "grounded in Python" in n]
+    assert len(notes) == 1 and "d.pl:2:" in notes[0] and "may grow without bound" in notes[0]
 
 
 def test_arithmetic_within_32_bits_stays_in_clingo(tmp_path):
@@ -364,10 +365,10 @@ def test_a_domain_without_adm_clauses_is_an_error_at_its_file(tmp_path):
     assert err.value.location.file.endswith("d.pl") and "no adm(action(A)):t clause" in err.value.message
 
 
-def test_grounding_that_keeps_growing_is_an_error_at_the_clause_that_grows(tmp_path, monkeypatch):
-    from symbio.compiler.ddc import ground
+@pytest.mark.parametrize("grounder", ["asp", "python"])
+def test_grounding_that_keeps_growing_is_an_error_at_the_clause_that_grows(tmp_path, grounder):
+    from symbio.errors import LimitError
 
-    monkeypatch.setattr(ground, "MAX_ROUNDS", 30)   # a thousand rounds take a while
     domain = """\
 cnt:t+1 ~ val(N) := observation(cnt) ~= N.
 cnt:t+1 ~ val(N) := cnt:t ~= N, action(wait).
@@ -375,9 +376,9 @@ cnt:t+1 ~ val(M) := cnt:t ~= N, action(wait), M is N + 1.
 adm(action(wait)):t := true.
 reward:t ~ val(1) := true.
 """
-    with pytest.raises(GroundingError) as err:
-        compile_ddc(tmp_path, domain, "cnt: 1\n", grounder="python")
-    assert err.value.location.line == 3 and "fixpoint" in err.value.message and "cnt = " in err.value.message
+    with pytest.raises(LimitError) as err:
+        compile_ddc(tmp_path, domain, "cnt: 1\n", grounder=grounder, max_ground_values=50)
+    assert err.value.location.line == 3 and "values of cnt grow without bound" in err.value.message
 
 
 def test_a_rank_clingo_cannot_give_falls_back_to_python_at_the_clause(tmp_path, monkeypatch):

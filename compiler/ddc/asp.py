@@ -625,7 +625,8 @@ class _Encoded:
 class AspGrounder:
     """Grounds the ASP-expressible rules; ``python`` lists the others with reasons."""
 
-    def __init__(self, engine: Engine, rules: list[TimedRule], floats: bool):
+    def __init__(self, engine: Engine, rules: list[TimedRule], floats: bool, python: dict[int, str] | None = None):
+        """``python``: rules to leave to the Python grounder, with why (see :mod:`.budget`)."""
         self.engine = engine
         self.static = StaticEncoder(engine, floats)
         self.timed: list[str] = []
@@ -637,6 +638,9 @@ class AspGrounder:
         self._rank_cache: dict[str, dict] = {}
         self._keys: dict = {}
         for rid, rule in enumerate(rules):
+            if python and rid in python:
+                self.python[rid] = python[rid]
+                continue
             try:
                 lines = self._encode_rule(rid, rule)
             except NotAsp as exc:
@@ -751,7 +755,9 @@ class AspGrounder:
                 "#defined symbio_inst/3.", "#defined symbio_want/2.", "#defined symbio_overflow/1."]
         return "\n".join(decl + self.static.rules + facts + self.timed) + "\n"
 
-    def solve(self, rules: list[TimedRule], rule_ids, reach: Reach, py) -> dict[int, list[Instance]]:
+    def solve(self, rules: list[TimedRule], rule_ids, reach: Reach, py, guard=None) -> dict[int, list[Instance]]:
+        """The instances of the rules ``rule_ids``, by rule, at the fixpoint over ``reach``
+        (which gets the values and actions they reach); ``guard`` checks the budget."""
         import clingo
 
         text = self.program(reach)
@@ -768,10 +774,20 @@ class AspGrounder:
             loc, text = self.static.sites[inexact[0]]
             raise Inexact(f"{text} needs integers beyond clingo's 32 bits (or a non-integer operand)", loc)
         found: dict[int, list[Instance]] = {rid: [] for rid in rule_ids}
+        if guard is not None:
+            self._check_instances(ctl, rules, guard)
         for atom in ctl.symbolic_atoms.by_signature("symbio_val", 2):
-            reach.add_value(decode(atom.symbol.arguments[0]), decode(atom.symbol.arguments[1]))
+            var = decode(atom.symbol.arguments[0])
+            if guard is not None and var not in reach.values:
+                guard.new_variable(var, self._rule_for(rules, rule_ids, var))
+            value = decode(atom.symbol.arguments[1])
+            if reach.add_value(var, value) and guard is not None and guard.exceeds(value, len(reach.values[var])):
+                guard.value_added(var, value, len(reach.values[var]), self._rule_for(rules, rule_ids, var))
         for atom in ctl.symbolic_atoms.by_signature("symbio_act", 1):
-            reach.add_action(decode(atom.symbol.arguments[0]))
+            action = decode(atom.symbol.arguments[0])
+            if reach.add_action(action) and guard is not None and len(reach.actions) > guard.budget.max_values:
+                guard.actions_added(action, len(reach.actions),
+                                    next(rules[r] for r in rule_ids if rules[r].kind == ADM))
         for atom in ctl.symbolic_atoms.by_signature("symbio_want", 2):
             k, var = atom.symbol.arguments
             self.wanted.setdefault(decode(var), self.wants[k.number].loc)
@@ -807,6 +823,28 @@ class AspGrounder:
         for insts in found.values():
             insts.sort(key=lambda i: i.rank)
         return found
+
+    def _check_instances(self, ctl, rules, guard) -> None:
+        """A LimitError at the clause with the most instances when all of them pass the budget."""
+        counts: dict[int, int] = {}
+        for atom in ctl.symbolic_atoms.by_signature("symbio_inst", 3):
+            rid = atom.symbol.arguments[0].number
+            counts[rid] = counts.get(rid, 0) + 1
+        total = sum(counts.values())
+        if total > guard.budget.max_instances:
+            guard.instances(total, rules[max(counts, key=lambda r: (counts[r], -r))])
+
+    @staticmethod
+    def _rule_for(rules, rule_ids, var: Value) -> TimedRule:
+        """The first of ``rule_ids`` whose head may be ``var`` (the clause that gives it values)."""
+        from .prolog.engine import unify
+
+        term = from_value(var)
+        for rid in rule_ids:
+            rule = rules[rid]
+            if rule.kind in (NEXT, STEP, PRIOR) and unify(rule.head, term, Env()):
+                return rule
+        return rules[rule_ids[0]]
 
     # -- ranks: Prolog's order of the instances -----------------------------------------
 

@@ -23,6 +23,7 @@ import os
 from ...errors import GroundingError
 from .prolog.engine import Engine, index_clauses
 from .asp import Inexact
+from .budget import Budget, growing_rules
 from .ground import ground
 from .lower import lower
 from .program import (
@@ -83,22 +84,24 @@ def compile_ddc(path: str, options: DdcOptions, timings: dict) -> tuple:
     with phase(timings, "normalise"):
         spec = normalise(program, notes)
     obs_values = [(_v(o.key), _v(o.value)) for o in observations]
+    budget = Budget(options.max_ground_values, options.max_ground_instances)
     with phase(timings, "ground"):
         asp = None
         if options.grounder == "asp":
             from .asp import AspGrounder
 
-            asp = AspGrounder(spec.engine, spec.rules, _has_floats(program, obs_values))
+            asp = AspGrounder(spec.engine, spec.rules, _has_floats(program, obs_values),
+                              growing_rules(spec.rules, spec.engine))
             for rid, reason in sorted(asp.python.items()):
                 rule = spec.rules[rid]
                 notes.append(f"{rule.loc}: grounded in Python, not ASP: {reason}")
         try:
             grounding = ground(spec.rules, spec.engine, obs_values,
-                               asp_rules=set(asp.asp_ids) if asp else None, asp=asp)
+                               asp_rules=set(asp.asp_ids) if asp else None, asp=asp, budget=budget)
         except Inexact as exc:
             # clingo's integers are 32-bit; Python's are exact: the same model, later
             notes.append(f"{exc.location}: {exc.reason}: the domain is grounded in Python")
-            grounding = ground(spec.rules, spec.engine, obs_values)
+            grounding = ground(spec.rules, spec.engine, obs_values, budget=budget)
     world = _fact_arguments(program)
     for var, loc in grounding.undefined_reads():
         # only variables about things the world declares (object(coke) -> located(coke))

@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from ...errors import GroundingError
+from .budget import Budget, Guard
 from .prolog.bridge import from_value, instantiate, to_value
 from .prolog.engine import Engine, Env, unify
 from .rules import (
@@ -40,23 +41,37 @@ from ..ir.values import Compound, Value, sort_key
 class Reach:
     """What is reachable so far: variables with their values, actions, observations."""
 
-    values: dict[Value, dict[Value, None]] = field(default_factory=dict)  # var -> ordered value set
-    actions: dict[Value, None] = field(default_factory=dict)
+    # var -> its values in the order they were reached, each with its stamp (when it was added)
+    values: dict[Value, dict[Value, int]] = field(default_factory=dict)
+    actions: dict[Value, int] = field(default_factory=dict)
     observations: tuple[tuple[Value, Value], ...] = ()
+    clock: int = 0   # one tick per value or action added: stamps order what is new
     _sorted: dict = field(default_factory=dict, repr=False, compare=False)
 
     def add_value(self, var: Value, value: Value) -> bool:
         vals = self.values.setdefault(var, {})
         if value in vals:
             return False
-        vals[value] = None
+        self.clock += 1
+        vals[value] = self.clock
         return True
 
     def add_action(self, action: Value) -> bool:
         if action in self.actions:
             return False
-        self.actions[action] = None
+        self.clock += 1
+        self.actions[action] = self.clock
         return True
+
+    def new_values(self, var: Value, since: int) -> list:
+        """The values of ``var`` added after tick ``since`` (oldest first)."""
+        out = []
+        for value, stamp in reversed(self.values.get(var, {}).items()):
+            if stamp <= since:
+                break
+            out.append(value)
+        out.reverse()
+        return out
 
     def size(self) -> int:
         return sum(len(v) for v in self.values.values()) + len(self.actions)
@@ -140,8 +155,10 @@ class PythonGrounder:
             t = self._term_cache[v] = from_value(v)
         return t
 
-    def instances(self, rule: TimedRule, reach: Reach) -> list[Instance]:
-        """Distinct instances in Prolog order (a repeated solution adds nothing)."""
+    def instances(self, rule: TimedRule, reach: Reach, guard: Guard | None = None, before: int = 0
+                  ) -> list[Instance]:
+        """Distinct instances in Prolog order (a repeated solution adds nothing); ``guard``
+        checks them with the ``before`` instances of other rules."""
         out, seen = [], set()
         for env, rank, path in self.solutions(rule.body, Env(), reach):
             key = instance_key(rule, env, path)
@@ -149,62 +166,99 @@ class PythonGrounder:
                 continue
             seen.add(key)
             out.append(Instance(rule, Env(dict(env.bindings)), path, rank))
+            if guard is not None and before + len(out) > guard.budget.max_instances:
+                guard.instances(before + len(out), rule)
         return out
 
-    def solutions(self, body: Body, env: Env, reach: Reach, rank: tuple = (), path: tuple = ()):
-        """(env, rank, path) for each relaxed solution of ``body``; ``env`` is live."""
+    def solutions(self, body: Body, env: Env, reach: Reach, rank: tuple = (), path: tuple = (),
+                  since: int | None = None, fresh: bool = False):
+        """(env, rank, path) for each relaxed solution of ``body``; ``env`` is live.
+
+        With ``since`` (a tick of ``reach.clock``), only the solutions that read
+        at least one value or action added after it (semi-naive evaluation: the
+        others gave nothing new before); ``fresh`` says one was read already.
+        """
         if not body:
-            yield env, rank, path
+            if since is None or fresh:
+                yield env, rank, path
             return
         lit, rest = body[0], body[1:]
         if isinstance(lit, StaticGoal):
             k = 0
             for _ in self.engine.solve(lit.goal, env):
-                yield from self.solutions(rest, env, reach, rank + (k,), path + (lit,))
+                yield from self.solutions(rest, env, reach, rank + (k,), path + (lit,), since, fresh)
                 k += 1
         elif isinstance(lit, ValueTest):
             var_t = env.resolve(lit.var)
-            if _is_ground(var_t):
+            if since is None and _is_ground(var_t):
                 self.wanted.setdefault(to_value(var_t), lit.loc)
-            for vi, (var, values) in enumerate(self._candidates(var_t, reach)):
+            only_new = since is not None and not fresh and not _reads(rest)
+            for vi, (var, values) in enumerate(self._candidates(var_t, reach, since if only_new else None)):
                 mark = env.mark()
                 if unify(var_t, self.term(var), env):
+                    stamps = reach.values[var]
                     for xi, value in enumerate(values):
                         m2 = env.mark()
                         if unify(lit.value, self.term(value), env):
-                            yield from self.solutions(rest, env, reach, rank + ((vi, xi),), path + (lit,))
+                            yield from self.solutions(rest, env, reach, rank + ((vi, xi),), path + (lit,), since,
+                                                      fresh or (since is not None and stamps[value] > since))
                         env.undo(m2)
                 env.undo(mark)
         elif isinstance(lit, ActionTest):
             action_t = env.resolve(lit.action)
+            only_new = since is not None and not fresh and not _reads(rest)
             for ai, action in reach.actions_like(action_t):
+                new = since is not None and reach.actions[action] > since
+                if only_new and not new:
+                    continue
                 mark = env.mark()
                 if unify(lit.action, self.term(action), env):
-                    yield from self.solutions(rest, env, reach, rank + (ai,), path + (lit,))
+                    yield from self.solutions(rest, env, reach, rank + (ai,), path + (lit,), since, fresh or new)
                 env.undo(mark)
         elif isinstance(lit, ObsTest):
             for oi, (key, value) in enumerate(reach.observations):
                 mark = env.mark()
                 if unify(lit.key, self.term(key), env) and unify(lit.value, self.term(value), env):
-                    yield from self.solutions(rest, env, reach, rank + (oi,), path + (lit,))
+                    yield from self.solutions(rest, env, reach, rank + (oi,), path + (lit,), since, fresh)
                 env.undo(mark)
         elif isinstance(lit, Disj):
             for ai, alt in enumerate(lit.alternatives):
-                yield from self.solutions(alt + rest, env, reach, rank + (ai,), path)
+                yield from self.solutions(alt + rest, env, reach, rank + (ai,), path, since, fresh)
         elif isinstance(lit, Negation):
             # relaxed: a negative test may hold; the condition keeps it exactly
-            yield from self.solutions(rest, env, reach, rank + (0,), path + (lit,))
+            yield from self.solutions(rest, env, reach, rank + (0,), path + (lit,), since, fresh)
         else:  # pragma: no cover - inlining removed TimedCalls
             raise GroundingError(f"internal: unexpected literal {lit!r}", lit.loc)
 
-    def _candidates(self, var_t: Term, reach: Reach):
+    def new_outcomes(self, rule: TimedRule, reach: Reach, since: int):
+        """Instances of ``rule`` that read something added after tick ``since`` (unordered, repeats
+        possible): what a semi-naive round of the fixpoint applies."""
+        for env, rank, path in self.solutions(rule.body, Env(), reach, since=since):
+            yield Instance(rule, Env(dict(env.bindings)), path, rank)
+
+    def _candidates(self, var_t: Term, reach: Reach, since: int | None = None):
         """Reachable variables that may match ``var_t`` (all, if it is open), values
-        in the standard order of terms (the order ranks use; see ddc_asp)."""
+        in the standard order of terms (the order ranks use; see ddc_asp); with
+        ``since``, only the values added after that tick."""
         if _is_ground(var_t):
             v = to_value(var_t)
             vals = reach.values.get(v)
-            return [(v, reach.sorted_values(v))] if vals else []
-        return [(var, reach.sorted_values(var)) for var in reach.sorted_vars()]
+            if not vals:
+                return []
+            return [(v, reach.sorted_values(v) if since is None else reach.new_values(v, since))]
+        if since is None:
+            return [(var, reach.sorted_values(var)) for var in reach.sorted_vars()]
+        return [(var, reach.new_values(var, since)) for var in reach.sorted_vars()]
+
+
+def _reads(body: Body) -> bool:
+    """Can a literal of ``body`` read a value or an action (what may be new in a round)?"""
+    for lit in body:
+        if isinstance(lit, (ValueTest, ActionTest)):
+            return True
+        if isinstance(lit, Disj) and any(_reads(alt) for alt in lit.alternatives):
+            return True
+    return False
 
 
 def instance_key(rule: TimedRule, env: Env, path: tuple):
@@ -263,9 +317,6 @@ def head_value(inst: Instance) -> Value:
         ) from None
 
 
-MAX_ROUNDS = 1000  # of the joint clingo/Python fixpoint
-
-
 @dataclass
 class Grounding:
     """The result: reachable sets and ordered instances of every rule."""
@@ -281,42 +332,65 @@ class Grounding:
         return [(v, loc) for v, loc in self.wanted.items() if v not in self.reach.values]
 
 
+JOINT_ROUNDS = 12  # clingo and Python handing values back and forth past this: Python finishes alone
+
+
 def ground(rules: list[TimedRule], engine: Engine, observations, asp_rules: set[int] | None = None,
-           asp=None) -> Grounding:
-    """Relaxed-reachability fixpoint over ``rules``; ASP for ``asp_rules`` if given."""
+           asp=None, budget: Budget | None = None) -> Grounding:
+    """Relaxed-reachability fixpoint over ``rules``; ASP for ``asp_rules`` if given.
+
+    Each joint round runs clingo on its rules (their whole fixpoint over what is
+    known), then the Python rules to theirs, semi-naively: a rule is evaluated
+    again only on solutions that read something new. ``budget`` bounds the
+    values per variable and the instances (a LimitError at the clause past it).
+    When the two keep handing each other values, Python grounds everything.
+    Instances come from one last full evaluation, in Prolog order.
+    """
+    budget = budget or Budget()
+    guard = Guard(budget)
     reach = Reach(observations=tuple(observations))
     py = PythonGrounder(engine)
     asp_rules = set() if asp is None else set(asp_rules or ())
     python_rules = [i for i in range(len(rules)) if i not in asp_rules]
     instances: dict[int, list[Instance]] = {}
+    since: dict[int, int | None] = {rid: None for rid in python_rules}
     rounds = 0
-    growing = None  # (rule, what it added) first in the last round
     while True:
         rounds += 1
-        if rounds > MAX_ROUNDS:  # each round adds a value or an action: some rule keeps adding
-            rule, added = growing
-            raise GroundingError(
-                f"grounding did not reach a fixpoint: after {MAX_ROUNDS} rounds this clause still adds"
-                f" values ({added}); bound what it computes", rule.loc)
-        growing = None
+        if asp_rules and rounds > JOINT_ROUNDS:
+            asp_rules = set()
+            python_rules = list(range(len(rules)))
+            for rid in python_rules:
+                since.setdefault(rid, None)
         if asp_rules:
             # clingo computes the whole fixpoint of its rules in one go
-            for rid, insts in asp.solve(rules, sorted(asp_rules), reach, py).items():
+            for rid, insts in asp.solve(rules, sorted(asp_rules), reach, py, guard).items():
                 instances[rid] = insts
                 for inst in insts:
-                    _apply(inst, reach)
-        after_asp = reach.size()
-        for rid in python_rules:
-            insts = py.instances(rules[rid], reach)
-            instances[rid] = insts
-            for inst in insts:
-                added = _apply(inst, reach)
-                if added and growing is None:
-                    growing = (rules[rid], added)
+                    _apply(inst, reach, guard)
+        after_asp = reach.clock
+        while True:   # the Python rules to their fixpoint
+            start = reach.clock
+            for rid in python_rules:
+                last, since[rid] = since[rid], reach.clock
+                found = []
+                for inst in py.new_outcomes(rules[rid], reach, last):
+                    found.append(inst)
+                    if len(found) > budget.max_instances:
+                        guard.instances(len(found), rules[rid])
+                for inst in found:
+                    _apply(inst, reach, guard)
+            if reach.clock == start:
+                break
         # clingo saturated its rules on everything known before it ran; when the
         # Python rules add nothing after it, both are at the joint fixpoint
-        if reach.size() == after_asp:
+        if reach.clock == after_asp:
             break
+    total = sum(len(v) for rid, v in instances.items() if rid in asp_rules)
+    for rid in python_rules:
+        insts = py.instances(rules[rid], reach, guard, total)
+        instances[rid] = insts
+        total += len(insts)
     wanted = dict(py.wanted)
     if asp is not None:
         for var, loc in asp.wanted.items():
@@ -324,20 +398,17 @@ def ground(rules: list[TimedRule], engine: Engine, observations, asp_rules: set[
     return Grounding(reach, instances, tuple(python_rules), rounds, wanted)
 
 
-def _apply(inst: Instance, reach: Reach) -> str | None:
-    """Add what ``inst`` makes reachable (rewards, stop and maxV add nothing); what it
-    added first, shown, or None."""
-    from ..ir.values import format_value
-
+def _apply(inst: Instance, reach: Reach, guard: Guard | None = None) -> None:
+    """Add what ``inst`` makes reachable (rewards, stop and maxV add nothing), within the budget."""
     kind = inst.rule.kind
-    added = None
     if kind in (NEXT, STEP, PRIOR):
         var = head_value(inst)
+        if guard is not None and var not in reach.values:
+            guard.new_variable(var, inst.rule)
         for value in outcome_values(inst):
-            if reach.add_value(var, value) and added is None:
-                added = f"{format_value(var)} = {format_value(value)}"[:200]
+            if reach.add_value(var, value) and guard is not None:
+                guard.value_added(var, value, len(reach.values[var]), inst.rule)
     elif kind == ADM:
         action = head_value(inst)
-        if reach.add_action(action):
-            added = f"the action {format_value(action)}"[:200]
-    return added
+        if reach.add_action(action) and guard is not None:
+            guard.actions_added(action, len(reach.actions), inst.rule)

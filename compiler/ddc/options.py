@@ -6,6 +6,16 @@ from dataclasses import dataclass, field
 
 from ...options import option
 
+# The grounding budget's defaults (see .budget). A variable with more ground
+# values than this is past what an enumerated model can hold beside any other
+# variable (value iteration tabulates the product of the domains; the shipped
+# domains have at most 8 values per variable), and it is also the longest chain
+# of +1 steps grounding follows before it stops, which takes about a second.
+DEFAULT_MAX_VALUES = 2000
+# About 1 KiB of Python objects per ground instance: 500,000 instances are half
+# a gigabyte, far more than the largest shipped domain needs.
+DEFAULT_MAX_INSTANCES = 500_000
+
 
 @dataclass(frozen=True)
 class DdcOptions:
@@ -21,6 +31,10 @@ class DdcOptions:
         negative="--no-frame-axioms")
     grounder: str = option(
         "asp", "ground with clingo (Python where ASP cannot), or in Python only", choices=("asp", "python"))
+    max_ground_values: int = option(
+        DEFAULT_MAX_VALUES, "grounding stops (exit 7) past this many values of one variable", minimum=1)
+    max_ground_instances: int = option(
+        DEFAULT_MAX_INSTANCES, "grounding stops (exit 7) past this many ground clause instances", minimum=1)
     # not a flag: observations as text in any of the three formats (a session's
     # observations, which have no file); a file in ``observations`` wins
     observation_text: str | None = field(default=None, compare=True)
