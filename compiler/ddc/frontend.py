@@ -50,6 +50,7 @@ from .rules import (
     BodyNormalizer,
     NormalisedProgram,
     ObsTest,
+    Recursion,
     TimedRule,
     ValueTest,
     literals,
@@ -234,6 +235,8 @@ def _v(t: Term):
 def normalise(program, notes: list[str]) -> NormalisedProgram:
     """The program's timed clauses as rules in normal form, with its static engine and settings."""
     defaults, undefined = [], []
+    facts: dict[str, DetClause] = {}   # timed deterministic facts h:t+1 := Body, by indicator
+    derived_clauses: list[tuple[int, DetClause]] = []   # h:t := Body (not reserved), in text order
     static_pairs = []
     derived: dict[str, list] = {}
     timed: list[tuple[int, object]] = []
@@ -260,12 +263,14 @@ def normalise(program, notes: list[str]) -> NormalisedProgram:
                     derived.setdefault(f"{ind}@t", []).append((clause.head, clause.body, clause.loc))
             elif clause.time is Time.NOW:
                 derived.setdefault(f"{ind}@t", []).append((clause.head, clause.body, clause.loc))
+                derived_clauses.append((i, clause))
             else:
-                raise GroundingError(
-                    f"the deterministic timed clause {to_text(clause.head)}:{clause.time} is not supported"
-                    " (write it as a distributional clause with val(true))",
-                    clause.loc,
-                )
+                # h:t+1 := Body (h:0 := Body): HYPE asserts the fact h at t+1 when the body
+                # holds; otherwise h is absent there. A state variable whose only value is
+                # true, undefined (never persisting) when no clause matches.
+                timed.append((i, DistClause(clause.head, clause.time, Struct("val", (Atom("true"),)), clause.body,
+                                            clause.arrow, clause.loc, clause.term, clause.text)))
+                facts.setdefault(ind, clause)
         elif isinstance(clause, DistClause):
             timed.append((i, clause))
     engine = Engine(index_clauses(static_pairs), dynamic=set())
@@ -275,12 +280,34 @@ def normalise(program, notes: list[str]) -> NormalisedProgram:
     def is_static(goal: Term) -> bool:
         return _is_static(goal, static_inds, dynamic_inds)
 
-    normalizer = BodyNormalizer(derived, is_static)
-    raw: list[TimedRule] = []
-    for i, clause in timed:
-        rule = _rule(i, clause, normalizer, notes)
-        if rule is not None:
-            raw.append(rule)
+    for ind, clause in facts.items():
+        # never a generated frame axiom: absent at t+1 unless a clause asserts it
+        undefined.append((_pattern(ind), clause.loc))
+    # a derived predicate that calls itself beyond what inlining unfolds is computed:
+    # each of its clauses a per-step variable p(Args):t ~ val(true) := Body, absent
+    # (so \+ p:t holds) where no clause holds; calls read p(Args):t ~= true
+    materialised: set[str] = set()
+    while True:
+        normalizer = BodyNormalizer(derived, is_static, frozenset(facts) | _state_indicators(timed),
+                                    frozenset(materialised))
+        computed = [(i, DistClause(c.head, Time.NOW, Struct("val", (Atom("true"),)), c.body, c.arrow, c.loc,
+                                   c.term, c.text))
+                    for i, c in derived_clauses if indicator(c.head) in materialised]
+        try:
+            raw = [rule for i, clause in sorted(timed + computed, key=lambda x: x[0])
+                   if (rule := _rule(i, clause, normalizer, notes)) is not None]
+            break
+        except Recursion as exc:
+            cycle = [ind for ind, _loc in exc.chain if ind != "\\+"]
+            new = set(cycle) - materialised - _RESERVED
+            if not new:
+                raise GroundingError(f"derived timed predicates call each other in a cycle: {_chain(exc.chain)}",
+                                     exc.chain[-1][1]) from None
+            materialised |= new
+    for ind in sorted(materialised):
+        first = next(c for _i, c in derived_clauses if indicator(c.head) == ind)
+        notes.append(f"{first.loc}: {ind} is recursive: computed at each step as a variable"
+                     " (true where a clause holds, absent otherwise)")
     # classify per-step variables: post-action if any rule reads the action (transitively)
     step_inds = {_head_ind(r) for r in raw if r.kind == STEP}
     post = set()
@@ -321,6 +348,37 @@ def normalise(program, notes: list[str]) -> NormalisedProgram:
         name=os.path.splitext(os.path.basename(program.path))[0],
         sources=program.files or (program.path,),
     )
+
+
+def _chain(chain) -> str:
+    """A cycle of derived predicates, each at its clause: ``p/1 (f.pl:3:1) -> \\+ q/1 (f.pl:5:1) -> ...``."""
+    out, negated = [], False
+    for ind, loc in chain:
+        if ind == "\\+":
+            negated = True
+            continue
+        out.append(f"{'not ' if negated else ''}{ind} ({loc})")
+        negated = False
+    return " -> ".join(out)
+
+
+def _pattern(ind: str) -> Term:
+    """The most general term of ``name/arity``."""
+    name, arity = ind.rsplit("/", 1)
+    if int(arity) == 0:
+        return Atom(name)
+    return Struct(name, tuple(Var(f"_P{k}") for k in range(int(arity))))
+
+
+def _state_indicators(timed) -> frozenset[str]:
+    """The indicators of the variables a distributional t+1 or :0 clause defines: a body's
+    ``h:t`` on them reads ``h:t ~= true`` (HYPE's fact h, asserted as val(true))."""
+    out = set()
+    for _i, clause in timed:
+        if isinstance(clause, DistClause) and clause.time in (Time.NEXT, Time.INIT) \
+                and not isinstance(clause.head, Var):
+            out.add(indicator(clause.head))
+    return frozenset(out - _RESERVED)
 
 
 def _rule(i: int, clause, normalizer: BodyNormalizer, notes) -> TimedRule | None:

@@ -291,7 +291,10 @@ def evaluation_order(variables, rules_by_var, root_rules_by_var, layer: Layer, l
                             deps[i].add(r.index)
                         elif r.layer is layer and r.index == i:
                             raise GroundingError(
-                                f"{format_value(var)} reads its own value of the same step", rule.source
+                                f"{format_value(var)} reads its own value of the same step"
+                                f" (a cycle: {format_value(var)} ({rule.source}) -> {format_value(var)});"
+                                " through a negation it has no meaning (HYPE's Prolog would loop on it)",
+                                rule.source
                             )
     order, done, visiting = [], set(), []
 
@@ -300,8 +303,9 @@ def evaluation_order(variables, rules_by_var, root_rules_by_var, layer: Layer, l
             return
         if i in visiting:
             cycle = visiting[visiting.index(i):] + [i]
-            names = " -> ".join(format_value(variables[k]) for k in cycle)
-            raise GroundingError(f"the next-state values depend on each other in a cycle: {names}",
+            names = " -> ".join(f"{format_value(variables[k])} ({locs.get(variables[k])})" for k in cycle)
+            raise GroundingError(f"the values of one step depend on each other in a cycle: {names};"
+                                 " through a negation it has no meaning (HYPE's Prolog would loop on it)",
                                  locs.get(variables[i]))
         visiting.append(i)
         for d in sorted(deps[i]):

@@ -114,13 +114,33 @@ def split_time(t: Term) -> tuple[Term, str] | None:
 
 # --- bodies --------------------------------------------------------------------------
 
+# how often one derived timed predicate may be unfolded inside itself: recursion
+# on distinct constants (map(X,Y,no_object) calling map(X,Y,obj0)) ends sooner
+MAX_UNFOLD = 8
+
+
+class Recursion(Exception):
+    """Inlining met a derived predicate that keeps calling itself.
+
+    ``chain`` is the cycle as ``(indicator, loc)`` pairs, ``("\\+", loc)`` marking
+    a negation on the way; the front end computes those predicates instead.
+    """
+
+    def __init__(self, chain: tuple):
+        super().__init__("recursive derived timed predicates")
+        self.chain = chain
+
+
 
 class BodyNormalizer:
     """Turns body terms into literals; inlines derived timed predicates."""
 
-    def __init__(self, derived: dict[str, list[tuple[Term, Term, Location]]], is_static):
+    def __init__(self, derived: dict[str, list[tuple[Term, Term, Location]]], is_static,
+                 facts: frozenset[str] = frozenset(), materialised: frozenset[str] = frozenset()):
         self.derived = derived          # "name/arity@t" -> [(head, body term, loc)] in text order
         self.is_static = is_static      # callable(goal term) -> bool
+        self.facts = facts              # state variables a body may call as h:t (read: h:t ~= true)
+        self.materialised = materialised  # recursive derived predicates, computed as per-step variables
         self._fresh = itertools.count()
 
     def body(self, term: Term) -> Body:
@@ -169,36 +189,51 @@ class BodyNormalizer:
 
     # -- inlining ------------------------------------------------------------------
 
-    def inline(self, body: Body, depth: int = 0) -> Body:
-        """Replace every TimedCall by a Disj over its defining clauses."""
+    def inline(self, body: Body, stack: tuple = ()) -> Body:
+        """Replace every TimedCall by a Disj over its defining clauses (those whose head
+        unifies with the call); ``stack`` holds the calls being expanded, outermost first."""
         out = []
         for lit in body:
             if isinstance(lit, TimedCall):
-                out.append(self._expand_call(lit, depth))
+                out.append(self._expand_call(lit, stack))
             elif isinstance(lit, Negation):
-                out.append(Negation(self.inline(lit.body, depth), loc=lit.loc))
+                out.append(Negation(self.inline(lit.body, stack + (("\\+", lit.loc),)), loc=lit.loc))
             elif isinstance(lit, Disj):
-                out.append(Disj(tuple(self.inline(a, depth) for a in lit.alternatives), loc=lit.loc))
+                out.append(Disj(tuple(self.inline(a, stack) for a in lit.alternatives), loc=lit.loc))
             else:
                 out.append(lit)
         return tuple(out)
 
-    def _expand_call(self, call: TimedCall, depth: int) -> Literal:
+    def _expand_call(self, call: TimedCall, stack: tuple, facts: bool = True) -> Literal:
+        from .prolog.engine import Env, unify
         from .prolog.terms import indicator
 
-        if depth > 50:
-            raise GroundingError("derived timed predicates call each other in a cycle", call.loc)
         ind = indicator(call.goal)
         defs = self.derived.get(f"{ind}@{T}")
+        if facts and (ind in self.facts or ind in self.materialised):
+            # the fact h asserted at that step (h:t+1 := Body, h:t+1 ~ val(true)), or a
+            # recursive derived predicate computed as a per-step variable
+            test = ValueTest(call.goal, call.time, Atom("true"), loc=call.loc)
+            if defs is None or ind in self.materialised:
+                return test
+            alts = [(test,)] + list(self._expand_call(call, stack, facts=False).alternatives)
+            return Disj(tuple(alts), loc=call.loc)
         if defs is None:
             raise GroundingError(
                 f"no clause defines the timed predicate {ind} (called as {to_text(call.goal)}:{call.time})", call.loc
             )
+        calls = [entry for entry in stack if entry[0] != "\\+"]
+        if sum(1 for entry in calls if entry[0] == ind) >= MAX_UNFOLD or len(calls) > 4 * MAX_UNFOLD:
+            # the same predicate keeps calling itself: a recursion inlining cannot unfold
+            first = next(k for k, entry in enumerate(stack) if entry[0] == ind)
+            raise Recursion(stack[first:] + ((ind, call.loc),))
         alts = []
         for head, body_term, loc in defs:
             head, body_term = self._rename(head, body_term)
+            if not unify(call.goal, head, Env()):
+                continue   # this clause defines other instances (p(a) does not call p(b)'s clauses)
             unify_head = StaticGoal(Struct("=", (call.goal, head), loc), loc=call.loc)
-            alt = (unify_head,) + self.inline(self.body(body_term), depth + 1)
+            alt = (unify_head,) + self.inline(self.body(body_term), stack + ((ind, loc),))
             if call.time == T1:
                 alt = shift_body(alt)
             alts.append(alt)
