@@ -26,7 +26,7 @@ from .ground import Grounding, Instance, PythonGrounder, Reach, head_value
 from .options import DdcOptions
 from .root import check_observations, root_states
 from .rules import ADM, MAXV, NEXT, PRIOR, REWARD, STEP, STOP, NormalisedProgram, TimedRule
-from ..ir.expr import FALSE, Const, Expr, Layer, disj, refs
+from ..ir.expr import FALSE, TRUE, And, Cmp, Const, Defined, Expr, Layer, Not, Or, Ref, conj, disj, refs
 from ..ir.model import (
     CPD,
     UNDEF,
@@ -130,7 +130,7 @@ def lower(spec: NormalisedProgram, grounding: Grounding, observations, options: 
         interm_vars=i_vars,
         interm_cpds=tuple(CPD(lists.interm[v], defaults[v]) for v in variables.interm),
         terminal=terminal,
-        terminal_reward=reward,
+        terminal_reward=terminal_reward(reward),
         max_value=max_value(ordered, spec.static_max_value),
         sources=tuple(spec.sources),
         info=(
@@ -352,6 +352,40 @@ def lower_reward(ordered: Sequence[RuleInstances], conditions: Conditions, mode:
                 continue
             terms.append(RewardTerm(cond, Const(_float(value, "reward", rule)), rule.loc))
     return Reward(mode, tuple(terms))
+
+
+def terminal_reward(reward: Reward) -> Reward:
+    """The reward of a stop state: HYPE computes it with no action, so an intermediate
+    of the step (``effect:t``, whose rules read the action) is undefined there: its
+    tests fail and their negations hold. ``reward`` itself when no term reads one."""
+    if not any(r.layer is Layer.INTERM for t in reward.terms for r in refs(t.condition)):
+        return reward
+    terms = []
+    for t in reward.terms:
+        cond = _interm_undefined(t.condition)
+        if cond != FALSE:
+            terms.append(RewardTerm(cond, t.value, t.source))
+    return Reward(reward.mode, tuple(terms))
+
+
+def _interm_undefined(e: Expr) -> Expr:
+    """``e`` where every intermediate is undefined."""
+    if isinstance(e, Cmp):
+        if any(isinstance(x, Ref) and x.layer is Layer.INTERM for x in (e.left, e.right)):
+            return FALSE
+        return e
+    if isinstance(e, Defined):
+        return FALSE if e.ref.layer is Layer.INTERM else e
+    if isinstance(e, Not):
+        inner = _interm_undefined(e.arg)
+        return TRUE if inner == FALSE else FALSE if inner == TRUE else Not(inner)
+    if isinstance(e, And):
+        return conj(*(_interm_undefined(a) for a in e.args))
+    if isinstance(e, Or):
+        return disj(*(_interm_undefined(a) for a in e.args))
+    if any(r.layer is Layer.INTERM for r in refs(e)):
+        raise GroundingError("internal: a reward condition reads an intermediate in an unexpected form")
+    return e
 
 
 def lower_terminal(ordered: Sequence[RuleInstances], conditions: Conditions) -> Expr:
