@@ -41,6 +41,7 @@ from .rules import (
     StaticGoal,
     TimedRule,
     ValueTest,
+    Wanted,
 )
 from .prolog.terms import Atom, Number, String, Struct, Term, Var, list_items, location, to_text
 from ..ir.values import Compound, Value, sort_key
@@ -674,6 +675,8 @@ class AspGrounder:
                     prefix_bound |= set(_vars(item.key)) | set(_vars(item.value))
                 elif isinstance(item, Negation):
                     continue  # relaxed
+                elif isinstance(item, Wanted):
+                    raise NotAsp("its head is bound by the bodies that read it")
             variables = rule_variables(rule, path)
             self._check_bound(rule, path, variables)
             tup = "(" + ",".join(enc.var(v) for v in variables) + ("," if len(variables) == 1 else "") + ")"

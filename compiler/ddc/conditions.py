@@ -21,7 +21,7 @@ from .ground import Instance, PythonGrounder, Reach, literal_terms
 from .prolog.bridge import to_value
 from .prolog.engine import Env
 from .prolog.terms import Var, to_text
-from .rules import T, ActionTest, Negation, ObsTest, StaticGoal, ValueTest, literals, term_variables
+from .rules import T, ActionTest, Negation, ObsTest, StaticGoal, ValueTest, Wanted, literals, term_variables
 from ..ir.expr import FALSE, TRUE, Cmp, Const, Expr, Layer, Not, Ref, conj, disj
 from ..ir.model import Categorical, Outcome
 from ..ir.values import Value, format_value
@@ -83,7 +83,7 @@ class Conditions:
 
     def _literal(self, lit, inst, root: bool) -> tuple[Expr | None, tuple[ObservationRead, ...]]:
         """``inst`` grounds terms: an Instance, or a live Env (inside negations)."""
-        if isinstance(lit, StaticGoal):
+        if isinstance(lit, (StaticGoal, Wanted)):
             return TRUE, ()
         ground = inst.value_of if isinstance(inst, Instance) else (lambda t: to_value(inst.resolve(t)))
         env = inst.env if isinstance(inst, Instance) else inst

@@ -53,6 +53,7 @@ from .rules import (
     Recursion,
     TimedRule,
     ValueTest,
+    Wanted,
     literals,
     shift_body,
 )
@@ -411,12 +412,39 @@ def _rule(i: int, clause, normalizer: BodyNormalizer, notes) -> TimedRule | None
         for lit in literals(body):
             if isinstance(lit, ObsTest):
                 raise GroundingError("a per-step (h:t) rule cannot read observations; use h:t+1", lit.loc)
+        if not set(_term_vars(head)) <= _bound_vars(body):
+            # HYPE samples h:t when a body asks for it: the callers bind the head
+            body = (Wanted(head, loc=clause.loc),) + body
         return TimedRule(STEP, head, clause.dist, body, i, False, clause.loc, clause.text)
     if clause.time is Time.INIT:
         return TimedRule(PRIOR, head, clause.dist, body, i, False, clause.loc, clause.text)
     raise GroundingError(
         f"untimed random variable {to_text(head)} ~ ... is not supported in a planning domain", clause.loc
     )
+
+
+def _term_vars(t: Term) -> list[str]:
+    from .rules import term_variables
+
+    return [v for v in term_variables(t) if not v.startswith("_")]
+
+
+def _bound_vars(body) -> set[str]:
+    """The variables a body's positive literals mention (negations bind nothing)."""
+    from .ground import literal_terms
+    from .rules import Disj, Negation, term_variables
+
+    out: dict = {}
+    for lit in body:
+        if isinstance(lit, Negation):
+            continue
+        if isinstance(lit, Disj):
+            for alt in lit.alternatives:
+                out.update(dict.fromkeys(_bound_vars(alt)))
+            continue
+        for t in literal_terms(lit):
+            term_variables(t, out)
+    return set(out)
 
 
 def _head_ind(rule: TimedRule) -> str | None:

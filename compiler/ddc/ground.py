@@ -32,6 +32,8 @@ from .rules import (
     StaticGoal,
     TimedRule,
     ValueTest,
+    Wanted,
+    literals,
 )
 from .prolog.terms import Atom, Struct, Term, Var
 from ..ir.values import Compound, Value, sort_key
@@ -148,6 +150,7 @@ class PythonGrounder:
         self.engine = engine
         self._term_cache: dict[Value, Term] = {}
         self.wanted: dict[Value, object] = {}  # ground variables a body tested, with where
+        self.also_wanted: list[dict] = []       # the ASP grounder's (see Wanted)
 
     def term(self, v: Value) -> Term:
         t = self._term_cache.get(v)
@@ -190,7 +193,7 @@ class PythonGrounder:
                 k += 1
         elif isinstance(lit, ValueTest):
             var_t = env.resolve(lit.var)
-            if since is None and _is_ground(var_t):
+            if _is_ground(var_t):
                 self.wanted.setdefault(to_value(var_t), lit.loc)
             only_new = since is not None and not fresh and not _reads(rest)
             for vi, (var, values) in enumerate(self._candidates(var_t, reach, since if only_new else None)):
@@ -227,6 +230,17 @@ class PythonGrounder:
         elif isinstance(lit, Negation):
             # relaxed: a negative test may hold; the condition keeps it exactly
             yield from self.solutions(rest, env, reach, rank + (0,), path + (lit,), since, fresh)
+        elif isinstance(lit, Wanted):
+            # the ground variables other bodies ask for (evaluated in full every round)
+            asked = dict(self.wanted)
+            for other in self.also_wanted:
+                for var in other:
+                    asked.setdefault(var, None)
+            for wi, var in enumerate(sorted(asked, key=sort_key)):
+                mark = env.mark()
+                if unify(lit.var, self.term(var), env):
+                    yield from self.solutions(rest, env, reach, rank + (wi,), path + (lit,), since, True)
+                env.undo(mark)
         else:  # pragma: no cover - inlining removed TimedCalls
             raise GroundingError(f"internal: unexpected literal {lit!r}", lit.loc)
 
@@ -281,6 +295,8 @@ def literal_terms(lit):
         return (lit.action,)
     if isinstance(lit, ObsTest):
         return (lit.key, lit.value)
+    if isinstance(lit, Wanted):
+        return (lit.var,)
     return ()
 
 
@@ -350,8 +366,11 @@ def ground(rules: list[TimedRule], engine: Engine, observations, asp_rules: set[
     guard = Guard(budget)
     reach = Reach(observations=tuple(observations))
     py = PythonGrounder(engine)
+    if asp is not None:
+        py.also_wanted.append(asp.wanted)
     asp_rules = set() if asp is None else set(asp_rules or ())
     python_rules = [i for i in range(len(rules)) if i not in asp_rules]
+    callers_bound = {rid for rid, rule in enumerate(rules) if any(isinstance(x, Wanted) for x in literals(rule.body))}
     instances: dict[int, list[Instance]] = {}
     since: dict[int, int | None] = {rid: None for rid in python_rules}
     rounds = 0
@@ -370,9 +389,11 @@ def ground(rules: list[TimedRule], engine: Engine, observations, asp_rules: set[
                     _apply(inst, reach, guard)
         after_asp = reach.clock
         while True:   # the Python rules to their fixpoint
-            start = reach.clock
+            start, asked = reach.clock, len(py.wanted)
             for rid in python_rules:
                 last, since[rid] = since[rid], reach.clock
+                if rid in callers_bound:
+                    last = None
                 found = []
                 for inst in py.new_outcomes(rules[rid], reach, last):
                     found.append(inst)
@@ -380,7 +401,7 @@ def ground(rules: list[TimedRule], engine: Engine, observations, asp_rules: set[
                         guard.instances(len(found), rules[rid])
                 for inst in found:
                     _apply(inst, reach, guard)
-            if reach.clock == start:
+            if reach.clock == start and len(py.wanted) == asked:
                 break
         # clingo saturated its rules on everything known before it ran; when the
         # Python rules add nothing after it, both are at the joint fixpoint

@@ -74,6 +74,15 @@ class Disj(Literal):
 
 
 @dataclass(frozen=True)
+class Wanted(Literal):
+    """The head ``var`` of a per-step rule takes the instances other bodies ask for:
+    ``neb1(Obj):t ~ val(V) := \\+ nb1(Obj, _):t`` leaves Obj to the caller
+    (``neb1(o1):t ~= V``), as HYPE samples such a variable when a body asks for it."""
+
+    var: Term
+
+
+@dataclass(frozen=True)
 class TimedCall(Literal):
     """A call to a derived timed predicate (removed by inlining)."""
 
@@ -153,11 +162,13 @@ class BodyNormalizer:
             return (StaticGoal(term, loc=location(term)),)
         if isinstance(term, Struct) and term.functor == ";" and len(term.args) == 2:
             left = term.args[0]
-            if isinstance(left, Struct) and left.functor in ("->", "*->"):
-                raise GroundingError(
-                    "if-then-else on the state is not supported in a timed body; write it as two clauses",
-                    location(term),
-                )
+            if isinstance(left, Struct) and left.functor in ("->", "*->") and len(left.args) == 2:
+                # ( C -> T ; E ): T where C holds, else E; (C, T ; \+ C, E) in normal form
+                # (exact where C has one solution in a state, as Prolog commits to the first)
+                cond, then = left.args
+                return (Disj((self.body(cond) + self.body(then),
+                              (Negation(self.body(cond), loc=location(cond)),) + self.body(term.args[1])),
+                             loc=location(left)),)
             alts = []
             while isinstance(term, Struct) and term.functor == ";" and len(term.args) == 2:
                 alts.append(self.body(term.args[0]))
@@ -166,6 +177,8 @@ class BodyNormalizer:
             return (Disj(tuple(alts), loc=location(left)),)
         if isinstance(term, Struct) and term.functor in ("\\+", "not") and len(term.args) == 1:
             return (Negation(self.body(term.args[0]), loc=location(term)),)
+        if isinstance(term, Struct) and term.functor in ("->", "*->") and len(term.args) == 2:
+            return self.body(term.args[0]) + self.body(term.args[1])   # ( C -> T ): fails where C does
         return (self.literal(term),)
 
     def literal(self, goal: Term) -> Literal:
