@@ -25,6 +25,7 @@ from .prolog.engine import Engine, index_clauses
 from .asp import Inexact
 from .budget import Budget, growing_rules
 from .ground import ground
+from .lint import misread_clause, misread_clauses, no_reward_warning
 from .lower import lower
 from .program import (
     BuiltinDecl,
@@ -83,6 +84,7 @@ def compile_ddc(path: str, options: DdcOptions, timings: dict) -> tuple:
         else:
             observations = ()
     notes.extend(program.notes)
+    warnings.extend(misread_clauses(program))
     with phase(timings, "normalise"):
         spec = normalise(program, notes)
     obs_values = [(_v(o.key), _v(o.value)) for o in observations]
@@ -117,6 +119,9 @@ def compile_ddc(path: str, options: DdcOptions, timings: dict) -> tuple:
     warnings.extend(unnormalised_warnings(spec.rules, grounding))
     with phase(timings, "lower"):
         model = lower(spec, grounding, observations, options)
+    idle = no_reward_warning(model, spec.rules)
+    if idle:
+        warnings.append(idle)
     warnings.extend(unknown_observed_values(program, observations))
     return model, notes, warnings
 
@@ -256,8 +261,9 @@ def normalise(program, notes: list[str]) -> NormalisedProgram:
         elif isinstance(clause, DetClause):
             ind = indicator(clause.head) if clause.head is not None else None
             if clause.time is None:
-                notes.append(f"{clause.loc}: untimed DC rule {to_text(clause.head)} <- ... read as a static rule")
-                static_pairs.append((clause.head, clause.body))
+                if misread_clause(clause) is None:   # else a warning (lint)
+                    notes.append(f"{clause.loc}: untimed DC rule {to_text(clause.head)} <- ... read as a static rule")
+                    static_pairs.append((clause.head, clause.body))
             elif ind in _RESERVED:
                 timed.append((i, clause))
                 if clause.time is Time.NOW:  # stop:t may also be called (reward:t ... := stop:t)
