@@ -9,12 +9,12 @@ box_at:t+1 ~ val(C) := action(push(C)).
 
 % map(C, no_object) holds where map(C, box) does not: negation on another ground atom
 map(C, box):t := box_at:t ~= C.
-map(C, no_object):t := cell(C), \+ map(C, box):t.
+map(C, no_object):t <- cell(C), \+((map(C, box):t)).
 
 % reach(C): cells reachable from the box along the static edges (positive recursion)
 edge(1, 2). edge(2, 3). edge(3, 4).
 reach(C):t := box_at:t ~= C.
-reach(D):t := reach(C):t, edge(C, D).
+reach(D):t := edge(C, D), reach(C):t.
 
 % win(C): the game "move along an edge; who cannot move loses", well founded on the chain
 win(C):t := cell(C), edge(C, D), \+ win(D):t.
