@@ -378,7 +378,7 @@ reward:t ~ val(1) := true.
 """
     with pytest.raises(LimitError) as err:
         compile_ddc(tmp_path, domain, "cnt: 1\n", grounder=grounder, max_ground_values=50)
-    assert err.value.location.line == 3 and "values of cnt grow without bound" in err.value.message
+    assert err.value.location.line == 3 and "values of cnt keep growing" in err.value.message
 
 
 def test_a_rank_clingo_cannot_give_falls_back_to_python_at_the_clause(tmp_path, monkeypatch):

@@ -43,7 +43,7 @@ def test_a_growing_domain_stops_within_seconds_naming_the_variable_and_clause(do
     assert proc.returncode == 7, proc.stderr
     assert seconds < 10
     first = proc.stderr.strip().splitlines()[0]
-    assert first.startswith(f"{path}:{line}:1: limit exceeded: the values of {variable} grow without bound")
+    assert first.startswith(f"{path}:{line}:1: limit exceeded: the values of {variable} keep growing")
     assert what in first and "Traceback" not in proc.stderr
 
 
@@ -56,12 +56,28 @@ def test_the_value_budget_is_a_flag():
     assert proc.returncode == 2
 
 
-def test_the_instance_budget_stops_a_wide_product():
+@pytest.mark.parametrize("grounder", ["asp", "python"])
+def test_the_instance_budget_stops_grounding_at_a_clause(grounder):
     path = os.path.join(DATA, "counter_walls.pl")
     with pytest.raises(LimitError) as err:
         compile_file(path, None, DdcOptions(observations=os.path.join(DATA, "counter_obs.txt"),
-                                            max_ground_instances=10))
-    assert "ground instances" in err.value.message and err.value.location.file == path
+                                            max_ground_instances=10, grounder=grounder))
+    assert "grounding passes 10 ground instances at this clause" in err.value.message
+    assert err.value.location.file == path
+
+
+@pytest.mark.parametrize("grounder", ["asp", "python"])
+def test_a_wide_variable_without_a_cycle_stops_at_the_value_budget_in_clingo_too(grounder):
+    path = os.path.join(DATA, "wide.pl")
+    options = DdcOptions(observations=os.path.join(DATA, "counter_obs.txt"), grounder=grounder)
+    with pytest.raises(LimitError) as err:
+        compile_file(path, None, options)
+    assert err.value.location.file == path and err.value.location.line == 3
+    assert "the values of pos keep growing: more than 2000" in err.value.message
+    from dataclasses import replace
+
+    model = compile_file(path, None, replace(options, max_ground_values=3001)).model
+    assert len(model.state_vars[0].domain) == 3001
 
 
 @pytest.mark.parametrize("grounder", ["asp", "python"])

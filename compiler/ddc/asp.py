@@ -785,7 +785,8 @@ class AspGrounder:
                 guard.new_variable(var, self._rule_for(rules, rule_ids, var))
             value = decode(atom.symbol.arguments[1])
             if reach.add_value(var, value) and guard is not None and guard.exceeds(value, len(reach.values[var])):
-                guard.value_added(var, value, len(reach.values[var]), self._rule_for(rules, rule_ids, var))
+                guard.value_added(var, value, len(reach.values[var]),
+                                  self._rule_for(rules, rule_ids, var, ctl, value))
         for atom in ctl.symbolic_atoms.by_signature("symbio_act", 1):
             action = decode(atom.symbol.arguments[0])
             if reach.add_action(action) and guard is not None and len(reach.actions) > guard.budget.max_values:
@@ -837,17 +838,26 @@ class AspGrounder:
         if total > guard.budget.max_instances:
             guard.instances(total, rules[max(counts, key=lambda r: (counts[r], -r))])
 
-    @staticmethod
-    def _rule_for(rules, rule_ids, var: Value) -> TimedRule:
-        """The first of ``rule_ids`` whose head may be ``var`` (the clause that gives it values)."""
+    def _rule_for(self, rules, rule_ids, var: Value, ctl=None, value=None) -> TimedRule:
+        """The first of ``rule_ids`` with a ground instance that gives ``var`` the ``value``
+        (else the first whose head may be ``var``): the clause that adds it."""
+        from .ground import head_value, outcome_values
         from .prolog.engine import unify
 
         term = from_value(var)
-        for rid in rule_ids:
-            rule = rules[rid]
-            if rule.kind in (NEXT, STEP, PRIOR) and unify(rule.head, term, Env()):
-                return rule
-        return rules[rule_ids[0]]
+        candidates = [rid for rid in rule_ids
+                      if rules[rid].kind in (NEXT, STEP, PRIOR) and unify(rules[rid].head, term, Env())]
+        if ctl is not None:
+            for atom in ctl.symbolic_atoms.by_signature("symbio_inst", 3):
+                rid, pid, tup = atom.symbol.arguments
+                if rid.number not in candidates:
+                    continue
+                info = self.encoded[(rid.number, pid.number)]
+                values = dict(zip(info.variables, (decode(x) for x in tup.arguments)))
+                inst = Instance(rules[rid.number], Env({n: from_value(v) for n, v in values.items()}), (), (), values)
+                if head_value(inst) == var and value in outcome_values(inst):
+                    return rules[rid.number]
+        return rules[candidates[0] if candidates else rule_ids[0]]
 
     # -- ranks: Prolog's order of the instances -----------------------------------------
 

@@ -77,7 +77,7 @@ class Guard:
         if n > self.budget.max_values:
             name = family.split("/")[0]
             raise LimitError(
-                f"the ground variables of {family} grow without bound: more than {self.budget.max_values}"
+                f"the ground variables of {family} keep growing: more than {self.budget.max_values}"
                 f" ({name}(...) up to {_shown(var)}); this clause builds them from values it reads."
                 f" Bound what it computes (a test such as X < 10), or raise --max-ground-values",
                 rule.loc)
@@ -89,20 +89,20 @@ class Guard:
     def value_added(self, var: Value, value: Value, count: int, rule: TimedRule) -> None:
         if isinstance(value, Compound) and _deeper_than(value, MAX_DEPTH):
             raise LimitError(
-                f"the values of {_shown(var)} grow without bound: a term nested deeper than {MAX_DEPTH}"
+                f"the values of {_shown(var)} keep growing: a term nested deeper than {MAX_DEPTH}"
                 f" ({_shown(value)}); this clause builds each from the value it reads."
                 f" Bound what it builds", rule.loc)
         if count > self.budget.max_values:
             raise LimitError(
-                f"the values of {_shown(var)} grow without bound: more than {self.budget.max_values} ground values"
-                f" (the last {_shown(value)}); this clause computes them from the values it reads."
-                f" Bound what it computes (a test such as X < 10), or raise --max-ground-values",
+                f"the values of {_shown(var)} keep growing: more than {self.budget.max_values} ground values"
+                f" (the last {_shown(value)}); this clause adds them."
+                f" Bound what it computes (a wall such as X < 10), or raise --max-ground-values",
                 rule.loc)
 
     def actions_added(self, action: Value, count: int, rule: TimedRule) -> None:
         if count > self.budget.max_values:
             raise LimitError(
-                f"the ground actions grow without bound: more than {self.budget.max_values}"
+                f"the ground actions keep growing: more than {self.budget.max_values}"
                 f" (the last {_shown(action)}); this adm clause computes them from the values it reads."
                 f" Bound what it computes, or raise --max-ground-values", rule.loc)
 
