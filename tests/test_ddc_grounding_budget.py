@@ -34,6 +34,8 @@ def _cli(*args, timeout=30):
 @pytest.mark.parametrize("domain,variable,line,what", [
     ("counter", "pos", 2, "more than 2000 ground values"),     # X1 is X-1 passes -1000 first
     ("growing_term", "n", 1, "a term nested deeper than 100"),
+    ("two_step_cycle", "a", 4, "more than 2000 ground values"),   # a computed, b copied back
+    ("growing_actions", "pos", 3, "more than 2000 ground values"),   # through adm(action(go(Y)))
 ])
 def test_a_growing_domain_stops_within_seconds_naming_the_variable_and_clause(domain, variable, line, what,
                                                                               grounder):
@@ -45,6 +47,15 @@ def test_a_growing_domain_stops_within_seconds_naming_the_variable_and_clause(do
     first = proc.stderr.strip().splitlines()[0]
     assert first.startswith(f"{path}:{line}:1: limit exceeded: the values of {variable} keep growing")
     assert what in first and "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize("grounder", ["asp", "python"])
+def test_a_predicate_whose_ground_variables_grow_stops_too(grounder):
+    path = os.path.join(DATA, "growing_family.pl")
+    proc, seconds = _cli("compile", path, "--observations", os.path.join(DATA, "growing_family_obs.txt"),
+                         "--grounder", grounder)
+    assert proc.returncode == 7 and seconds < 10
+    assert proc.stderr.startswith(f"{path}:2:1: limit exceeded: the ground variables of visited/1 keep growing")
 
 
 def test_the_value_budget_is_a_flag():

@@ -48,6 +48,10 @@ class Reach:
     actions: dict[Value, int] = field(default_factory=dict)
     observations: tuple[tuple[Value, Value], ...] = ()
     clock: int = 0   # one tick per value or action added: stamps order what is new
+    last_value: int = 0    # the tick of the last value added
+    last_action: int = 0   # and of the last action
+    _log: list = field(default_factory=list, repr=False, compare=False)    # (var, value) per tick
+    _keys: dict = field(default_factory=dict, repr=False, compare=False)
     _sorted: dict = field(default_factory=dict, repr=False, compare=False)
 
     def add_value(self, var: Value, value: Value) -> bool:
@@ -55,14 +59,16 @@ class Reach:
         if value in vals:
             return False
         self.clock += 1
-        vals[value] = self.clock
+        vals[value] = self.last_value = self.clock
+        self._log.append((var, value))
         return True
 
     def add_action(self, action: Value) -> bool:
         if action in self.actions:
             return False
         self.clock += 1
-        self.actions[action] = self.clock
+        self.actions[action] = self.last_action = self.clock
+        self._log.append((_ACTION, action))
         return True
 
     def new_values(self, var: Value, since: int) -> list:
@@ -75,34 +81,51 @@ class Reach:
         out.reverse()
         return out
 
+    def new_vars(self, since: int) -> list:
+        """(variable, its values added after tick ``since``) for the variables that have some,
+        in the standard order of terms."""
+        out: dict = {}
+        for var, value in self._log[since:]:
+            if var is not _ACTION:
+                out.setdefault(var, []).append(value)
+        return sorted(out.items(), key=lambda kv: self.key(kv[0]))
+
+    def new_actions(self, since: int) -> list:
+        """The actions added after tick ``since``."""
+        return [a for var, a in self._log[since:] if var is _ACTION]
+
     def size(self) -> int:
         return sum(len(v) for v in self.values.values()) + len(self.actions)
 
+    def key(self, v: Value):
+        """``sort_key(v)``, remembered."""
+        k = self._keys.get(v)
+        if k is None:
+            k = self._keys[v] = sort_key(v)
+        return k
+
     # the standard order of terms, cached until something is added
+    def _cached(self, name, size: int, make):
+        hit = self._sorted.get(name)
+        if hit is None or hit[0] != size:
+            hit = self._sorted[name] = (size, make())
+        return hit[1]
+
     def sorted_values(self, var: Value) -> list:
-        key = ("v", var, len(self.values[var]))
-        hit = self._sorted.get(key)
-        if hit is None:
-            hit = self._sorted[key] = sorted(self.values[var], key=sort_key)
-        return hit
+        return self._cached(("v", var), len(self.values[var]), lambda: sorted(self.values[var], key=self.key))
 
     def sorted_vars(self) -> list:
-        key = ("vars", len(self.values))
-        hit = self._sorted.get(key)
-        if hit is None:
-            hit = self._sorted[key] = sorted(self.values, key=sort_key)
-        return hit
+        return self._cached("vars", len(self.values), lambda: sorted(self.values, key=self.key))
 
     def actions_like(self, t: Term) -> list:
         """(rank, action) of the actions that may unify with ``t`` (same functor)."""
-        key = ("like", len(self.actions))
-        index = self._sorted.get(key)
-        if index is None:
+        def make():
             index = {}
             for i, a in enumerate(self.sorted_actions()):
-                sig = (a.functor, len(a.args)) if isinstance(a, Compound) else (a, 0)
-                index.setdefault(sig, []).append((i, a))
-            self._sorted[key] = index
+                index.setdefault(_signature(a), []).append((i, a))
+            return index
+
+        index = self._cached("like", len(self.actions), make)
         if isinstance(t, Var):
             return list(enumerate(self.sorted_actions()))
         if isinstance(t, Struct):
@@ -112,11 +135,14 @@ class Reach:
         return []
 
     def sorted_actions(self) -> list:
-        key = ("actions", len(self.actions))
-        hit = self._sorted.get(key)
-        if hit is None:
-            hit = self._sorted[key] = sorted(self.actions, key=sort_key)
-        return hit
+        return self._cached("actions", len(self.actions), lambda: sorted(self.actions, key=self.key))
+
+
+_ACTION = object()   # the log's mark of an action
+
+
+def _signature(a: Value) -> tuple:
+    return (a.functor, len(a.args)) if isinstance(a, Compound) else (a, 0)
 
 
 @dataclass(frozen=True)
@@ -195,7 +221,7 @@ class PythonGrounder:
             var_t = env.resolve(lit.var)
             if _is_ground(var_t):
                 self.wanted.setdefault(to_value(var_t), lit.loc)
-            only_new = since is not None and not fresh and not _reads(rest)
+            only_new = since is not None and not fresh and not _may_read_new(rest, reach, since)
             for vi, (var, values) in enumerate(self._candidates(var_t, reach, since if only_new else None)):
                 mark = env.mark()
                 if unify(var_t, self.term(var), env):
@@ -209,8 +235,14 @@ class PythonGrounder:
                 env.undo(mark)
         elif isinstance(lit, ActionTest):
             action_t = env.resolve(lit.action)
-            only_new = since is not None and not fresh and not _reads(rest)
-            for ai, action in reach.actions_like(action_t):
+            only_new = since is not None and not fresh and not _may_read_new(rest, reach, since)
+            if only_new:
+                like = _signature(to_value(action_t)) if _is_ground(action_t) else None
+                candidates = [(0, a) for a in reach.new_actions(since)
+                              if like is None or _signature(a) == like]
+            else:
+                candidates = reach.actions_like(action_t)
+            for ai, action in candidates:
                 new = since is not None and reach.actions[action] > since
                 if only_new and not new:
                     continue
@@ -262,15 +294,18 @@ class PythonGrounder:
             return [(v, reach.sorted_values(v) if since is None else reach.new_values(v, since))]
         if since is None:
             return [(var, reach.sorted_values(var)) for var in reach.sorted_vars()]
-        return [(var, reach.new_values(var, since)) for var in reach.sorted_vars()]
+        return reach.new_vars(since)
 
 
-def _reads(body: Body) -> bool:
-    """Can a literal of ``body`` read a value or an action (what may be new in a round)?"""
+def _may_read_new(body: Body, reach: Reach, since: int) -> bool:
+    """Can a literal of ``body`` read a value or an action added after tick ``since``?
+    (When none can, the literal before it must read one: semi-naive evaluation.)"""
     for lit in body:
-        if isinstance(lit, (ValueTest, ActionTest)):
+        if isinstance(lit, ValueTest) and reach.last_value > since:
             return True
-        if isinstance(lit, Disj) and any(_reads(alt) for alt in lit.alternatives):
+        if isinstance(lit, ActionTest) and reach.last_action > since:
+            return True
+        if isinstance(lit, Disj) and any(_may_read_new(alt, reach, since) for alt in lit.alternatives):
             return True
     return False
 
