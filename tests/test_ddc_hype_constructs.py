@@ -226,11 +226,9 @@ def test_a_reward_that_never_pays_from_the_start_is_a_warning(runner):
 
 
 def test_the_shipped_domains_have_none_of_these_warnings():
-    from ddc_cases import PAPER, compile_case   # noqa: F401
-    from symbio.compiler import compile_file as compile_any
-
-    for domain, observations in (("mission", "mission_kitchen_1.pl"), ("wandering", "wandering_1.pl")):
-        result = compile_any(os.path.join(HERE, "..", "domains", "ddc", domain + ".pl"), None,
-                             DdcOptions(observations=os.path.join(HERE, "..", "domains", "ddc", "scenarios",
-                                                                  observations)))
+    ddc = os.path.join(HERE, "..", "domains", "ddc")
+    for domain, observations in (("mission", "mission_kitchen_1.pl"), ("wandering", "wandering_1.pl"),
+                                 ("mission_hype", "mission_bed_1.txt"), ("wandering_hype", "wandering_2.txt")):
+        result = compile_file(os.path.join(ddc, domain + ".pl"), None,
+                              DdcOptions(observations=os.path.join(ddc, "scenarios", observations)))
         assert not [w for w in result.warnings if "every Q-value" in w or "negated head" in w]

@@ -12,10 +12,13 @@ none, and grounding it would never end. Two budgets bound the work:
 Going past one is a :class:`~symbio.errors.LimitError` (exit 7) at the clause
 that added the value, naming the variable. :func:`growing_rules` finds, before
 grounding, the clauses that can build a new value from one they read in a
-cycle (the only way a fixpoint over finite facts and observations can be
-infinite); they are grounded in Python, one step of the cycle per round, so
-that the budget is checked between steps: clingo grounds a program to its
-fixpoint in one call and would never return.
+cycle of value flows (how a fixpoint over finite facts and observations
+becomes infinite); they are grounded in Python, one step of the cycle per
+round, so that the budget is checked between steps: clingo grounds a program
+to its fixpoint in one call and would never return. The analysis is by
+predicate and value shape, so it may send a finite clause to Python (the
+same model, grounded more slowly); a growth it cannot see (a value nested
+deeper at a position that matches no shape) still hangs clingo.
 """
 
 from __future__ import annotations
@@ -23,11 +26,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ...errors import LimitError
+from .options import DEFAULT_MAX_INSTANCES, DEFAULT_MAX_VALUES
 from .prolog.terms import Atom, Struct, Term, Var, indicator
 from .rules import ADM, NEXT, PRIOR, STEP, ActionTest, Disj, Negation, ObsTest, StaticGoal, TimedRule, ValueTest
 from ..ir.values import Compound, Value, format_value
-
-from .options import DEFAULT_MAX_INSTANCES, DEFAULT_MAX_VALUES
 
 
 @dataclass(frozen=True)
@@ -39,7 +41,8 @@ class Budget:
 
 
 # Terms nested deeper than this are not state a planner enumerates (a list of
-# 100 visited cells is one); past it, a term that grows at each step stops.
+# 100 visited cells is 100 deep, and still allowed); past it, a term that
+# grows at each step stops, long before Python's recursion limit.
 MAX_DEPTH = 100
 
 

@@ -300,9 +300,11 @@ def normalise(program, notes: list[str]) -> NormalisedProgram:
         computed = [(i, DistClause(c.head, Time.NOW, Struct("val", (Atom("true"),)), c.body, c.arrow, c.loc,
                                    c.term, c.text))
                     for i, c in derived_clauses if indicator(c.head) in materialised]
+        attempt: list[str] = []   # the notes of this attempt (a retry would repeat them)
         try:
             raw = [rule for i, clause in sorted(timed + computed, key=lambda x: x[0])
-                   if (rule := _rule(i, clause, normalizer, notes)) is not None]
+                   if (rule := _rule(i, clause, normalizer, attempt)) is not None]
+            notes.extend(attempt)
             break
         except Recursion as exc:
             cycle = [ind for ind, _loc in exc.chain if ind != "\\+"]
