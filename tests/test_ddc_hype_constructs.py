@@ -189,7 +189,7 @@ def test_the_terminal_reward_drops_only_what_reads_an_intermediate():
 def test_a_head_bound_by_its_caller_and_if_then_else(runner, grounder):
     out = solve(runner, "caller_bound", grounder)
     # root: o2 on the shelf, so the if-then-else pays -2 while neb1(o1) is no_object;
-    # take(o2) puts it on the table: 3 at every later step
+    # take(o2) puts it on the desk: 3 at every later step
     assert out["action"] == "take(o2)"
     assert out["q"]["take(o2)"] == pytest.approx(-2 + 3 * geometric(1, 9), abs=1e-9)
     # take(o1): o1 gets a neighbour place, neb1(o1) is undefined, the clause never pays again

@@ -9,11 +9,11 @@ from ...options import option
 # The grounding budget's defaults (see .budget). A variable with more ground
 # values than this is past what an enumerated model can hold beside any other
 # variable (value iteration tabulates the product of the domains; the shipped
-# domains have at most 8 values per variable), and it is also the longest chain
-# of +1 steps grounding follows before it stops, which takes about a second.
+# domains have at most 5 values per variable), and it is also the longest chain
+# of +1 steps grounding follows before it stops, which takes about 2 s.
 DEFAULT_MAX_VALUES = 2000
 # About 1 KiB of Python objects per ground instance: 500,000 instances are half
-# a gigabyte, far more than the largest shipped domain needs.
+# a gigabyte, 1,000 times what the largest shipped domain needs (415).
 DEFAULT_MAX_INSTANCES = 500_000
 
 
