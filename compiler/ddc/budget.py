@@ -79,6 +79,11 @@ class Guard:
         n = self.families[family] = self.families.get(family, 0) + 1
         if n > self.budget.max_values:
             name = family.split("/")[0]
+            if any(isinstance(lit, ObsTest) for lit in _literals(rule.body)):
+                raise LimitError(
+                    f"the observations give more than {self.budget.max_values} ground variables of {family}"
+                    f" ({name}(...) up to {_shown(var)}) through this clause; raise --max-ground-values",
+                    rule.loc)
             raise LimitError(
                 f"the ground variables of {family} keep growing: more than {self.budget.max_values}"
                 f" ({name}(...) up to {_shown(var)}); this clause builds them from values it reads."
@@ -124,6 +129,12 @@ _TESTS = {"</2", ">/2", "=</2", ">=/2", "=:=/2", "=\\=/2", "\\=/2", "==/2", "\\=
           "@>=/2", "\\+/1", "not/1", "true/0", "fail/0", "false/0", "var/1", "nonvar/1", "atom/1", "number/1",
           "integer/1", "float/1", "atomic/1", "compound/1", "is_list/1", "ground/1", "callable/1"}
 _PARTS = {"member/2", "memberchk/2", "between/3", "nth0/3", "nth1/3", "last/2", "arg/3", "select/3"}
+
+
+def _literals(body):
+    from .rules import literals
+
+    return literals(body)
 
 
 def _vars(t: Term) -> set[str]:
