@@ -41,6 +41,7 @@ from .rules import (
     StaticGoal,
     TimedRule,
     ValueTest,
+    Wanted,
 )
 from .prolog.terms import Atom, Number, String, Struct, Term, Var, list_items, location, to_text
 from ..ir.values import Compound, Value, sort_key
@@ -625,7 +626,8 @@ class _Encoded:
 class AspGrounder:
     """Grounds the ASP-expressible rules; ``python`` lists the others with reasons."""
 
-    def __init__(self, engine: Engine, rules: list[TimedRule], floats: bool):
+    def __init__(self, engine: Engine, rules: list[TimedRule], floats: bool, python: dict[int, str] | None = None):
+        """``python``: rules to leave to the Python grounder, with why (see :mod:`.budget`)."""
         self.engine = engine
         self.static = StaticEncoder(engine, floats)
         self.timed: list[str] = []
@@ -637,6 +639,9 @@ class AspGrounder:
         self._rank_cache: dict[str, dict] = {}
         self._keys: dict = {}
         for rid, rule in enumerate(rules):
+            if python and rid in python:
+                self.python[rid] = python[rid]
+                continue
             try:
                 lines = self._encode_rule(rid, rule)
             except NotAsp as exc:
@@ -670,6 +675,8 @@ class AspGrounder:
                     prefix_bound |= set(_vars(item.key)) | set(_vars(item.value))
                 elif isinstance(item, Negation):
                     continue  # relaxed
+                elif isinstance(item, Wanted):
+                    raise NotAsp("its head is bound by the bodies that read it")
             variables = rule_variables(rule, path)
             self._check_bound(rule, path, variables)
             tup = "(" + ",".join(enc.var(v) for v in variables) + ("," if len(variables) == 1 else "") + ")"
@@ -751,7 +758,9 @@ class AspGrounder:
                 "#defined symbio_inst/3.", "#defined symbio_want/2.", "#defined symbio_overflow/1."]
         return "\n".join(decl + self.static.rules + facts + self.timed) + "\n"
 
-    def solve(self, rules: list[TimedRule], rule_ids, reach: Reach, py) -> dict[int, list[Instance]]:
+    def solve(self, rules: list[TimedRule], rule_ids, reach: Reach, py, guard=None) -> dict[int, list[Instance]]:
+        """The instances of the rules ``rule_ids``, by rule, at the fixpoint over ``reach``
+        (which gets the values and actions they reach); ``guard`` checks the budget."""
         import clingo
 
         text = self.program(reach)
@@ -768,10 +777,21 @@ class AspGrounder:
             loc, text = self.static.sites[inexact[0]]
             raise Inexact(f"{text} needs integers beyond clingo's 32 bits (or a non-integer operand)", loc)
         found: dict[int, list[Instance]] = {rid: [] for rid in rule_ids}
+        if guard is not None:
+            self._check_instances(ctl, rules, guard)
         for atom in ctl.symbolic_atoms.by_signature("symbio_val", 2):
-            reach.add_value(decode(atom.symbol.arguments[0]), decode(atom.symbol.arguments[1]))
+            var = decode(atom.symbol.arguments[0])
+            if guard is not None and var not in reach.values:
+                guard.new_variable(var, self._rule_for(rules, rule_ids, var))
+            value = decode(atom.symbol.arguments[1])
+            if reach.add_value(var, value) and guard is not None and guard.exceeds(value, len(reach.values[var])):
+                guard.value_added(var, value, len(reach.values[var]),
+                                  self._rule_for(rules, rule_ids, var, ctl, value))
         for atom in ctl.symbolic_atoms.by_signature("symbio_act", 1):
-            reach.add_action(decode(atom.symbol.arguments[0]))
+            action = decode(atom.symbol.arguments[0])
+            if reach.add_action(action) and guard is not None and len(reach.actions) > guard.budget.max_values:
+                guard.actions_added(action, len(reach.actions),
+                                    next(rules[r] for r in rule_ids if rules[r].kind == ADM))
         for atom in ctl.symbolic_atoms.by_signature("symbio_want", 2):
             k, var = atom.symbol.arguments
             self.wanted.setdefault(decode(var), self.wants[k.number].loc)
@@ -807,6 +827,37 @@ class AspGrounder:
         for insts in found.values():
             insts.sort(key=lambda i: i.rank)
         return found
+
+    def _check_instances(self, ctl, rules, guard) -> None:
+        """A LimitError at the clause with the most instances when all of them pass the budget."""
+        counts: dict[int, int] = {}
+        for atom in ctl.symbolic_atoms.by_signature("symbio_inst", 3):
+            rid = atom.symbol.arguments[0].number
+            counts[rid] = counts.get(rid, 0) + 1
+        total = sum(counts.values())
+        if total > guard.budget.max_instances:
+            guard.instances(total, rules[max(counts, key=lambda r: (counts[r], -r))])
+
+    def _rule_for(self, rules, rule_ids, var: Value, ctl=None, value=None) -> TimedRule:
+        """The first of ``rule_ids`` with a ground instance that gives ``var`` the ``value``
+        (else the first whose head may be ``var``): the clause that adds it."""
+        from .ground import head_value, outcome_values
+        from .prolog.engine import unify
+
+        term = from_value(var)
+        candidates = [rid for rid in rule_ids
+                      if rules[rid].kind in (NEXT, STEP, PRIOR) and unify(rules[rid].head, term, Env())]
+        if ctl is not None:
+            for atom in ctl.symbolic_atoms.by_signature("symbio_inst", 3):
+                rid, pid, tup = atom.symbol.arguments
+                if rid.number not in candidates:
+                    continue
+                info = self.encoded[(rid.number, pid.number)]
+                values = dict(zip(info.variables, (decode(x) for x in tup.arguments)))
+                inst = Instance(rules[rid.number], Env({n: from_value(v) for n, v in values.items()}), (), (), values)
+                if head_value(inst) == var and value in outcome_values(inst):
+                    return rules[rid.number]
+        return rules[candidates[0] if candidates else rule_ids[0]]
 
     # -- ranks: Prolog's order of the instances -----------------------------------------
 

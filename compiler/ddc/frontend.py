@@ -23,7 +23,9 @@ import os
 from ...errors import GroundingError
 from .prolog.engine import Engine, index_clauses
 from .asp import Inexact
+from .budget import Budget, growing_rules
 from .ground import ground
+from .lint import misread_clause, misread_clauses, no_reward_warning
 from .lower import lower
 from .program import (
     BuiltinDecl,
@@ -49,8 +51,10 @@ from .rules import (
     BodyNormalizer,
     NormalisedProgram,
     ObsTest,
+    Recursion,
     TimedRule,
     ValueTest,
+    Wanted,
     literals,
     shift_body,
 )
@@ -80,25 +84,28 @@ def compile_ddc(path: str, options: DdcOptions, timings: dict) -> tuple:
         else:
             observations = ()
     notes.extend(program.notes)
+    warnings.extend(misread_clauses(program))
     with phase(timings, "normalise"):
         spec = normalise(program, notes)
     obs_values = [(_v(o.key), _v(o.value)) for o in observations]
+    budget = Budget(options.max_ground_values, options.max_ground_instances)
     with phase(timings, "ground"):
         asp = None
         if options.grounder == "asp":
             from .asp import AspGrounder
 
-            asp = AspGrounder(spec.engine, spec.rules, _has_floats(program, obs_values))
+            asp = AspGrounder(spec.engine, spec.rules, _has_floats(program, obs_values),
+                              growing_rules(spec.rules, spec.engine))
             for rid, reason in sorted(asp.python.items()):
                 rule = spec.rules[rid]
                 notes.append(f"{rule.loc}: grounded in Python, not ASP: {reason}")
         try:
             grounding = ground(spec.rules, spec.engine, obs_values,
-                               asp_rules=set(asp.asp_ids) if asp else None, asp=asp)
+                               asp_rules=set(asp.asp_ids) if asp else None, asp=asp, budget=budget)
         except Inexact as exc:
             # clingo's integers are 32-bit; Python's are exact: the same model, later
             notes.append(f"{exc.location}: {exc.reason}: the domain is grounded in Python")
-            grounding = ground(spec.rules, spec.engine, obs_values)
+            grounding = ground(spec.rules, spec.engine, obs_values, budget=budget)
     world = _fact_arguments(program)
     for var, loc in grounding.undefined_reads():
         # only variables about things the world declares (object(coke) -> located(coke))
@@ -112,6 +119,9 @@ def compile_ddc(path: str, options: DdcOptions, timings: dict) -> tuple:
     warnings.extend(unnormalised_warnings(spec.rules, grounding))
     with phase(timings, "lower"):
         model = lower(spec, grounding, observations, options)
+    idle = no_reward_warning(model, spec.rules)
+    if idle:
+        warnings.append(idle)
     warnings.extend(unknown_observed_values(program, observations))
     return model, notes, warnings
 
@@ -231,6 +241,8 @@ def _v(t: Term):
 def normalise(program, notes: list[str]) -> NormalisedProgram:
     """The program's timed clauses as rules in normal form, with its static engine and settings."""
     defaults, undefined = [], []
+    facts: dict[str, DetClause] = {}   # timed deterministic facts h:t+1 := Body, by indicator
+    derived_clauses: list[tuple[int, DetClause]] = []   # h:t := Body (not reserved), in text order
     static_pairs = []
     derived: dict[str, list] = {}
     timed: list[tuple[int, object]] = []
@@ -249,20 +261,23 @@ def normalise(program, notes: list[str]) -> NormalisedProgram:
         elif isinstance(clause, DetClause):
             ind = indicator(clause.head) if clause.head is not None else None
             if clause.time is None:
-                notes.append(f"{clause.loc}: untimed DC rule {to_text(clause.head)} <- ... read as a static rule")
-                static_pairs.append((clause.head, clause.body))
+                if misread_clause(clause) is None:   # else a warning (lint)
+                    notes.append(f"{clause.loc}: untimed DC rule {to_text(clause.head)} <- ... read as a static rule")
+                    static_pairs.append((clause.head, clause.body))
             elif ind in _RESERVED:
                 timed.append((i, clause))
                 if clause.time is Time.NOW:  # stop:t may also be called (reward:t ... := stop:t)
                     derived.setdefault(f"{ind}@t", []).append((clause.head, clause.body, clause.loc))
             elif clause.time is Time.NOW:
                 derived.setdefault(f"{ind}@t", []).append((clause.head, clause.body, clause.loc))
+                derived_clauses.append((i, clause))
             else:
-                raise GroundingError(
-                    f"the deterministic timed clause {to_text(clause.head)}:{clause.time} is not supported"
-                    " (write it as a distributional clause with val(true))",
-                    clause.loc,
-                )
+                # h:t+1 := Body (h:0 := Body): HYPE asserts the fact h at t+1 when the body
+                # holds; otherwise h is absent there. A state variable whose only value is
+                # true, undefined (never persisting) when no clause matches.
+                timed.append((i, DistClause(clause.head, clause.time, Struct("val", (Atom("true"),)), clause.body,
+                                            clause.arrow, clause.loc, clause.term, clause.text)))
+                facts.setdefault(ind, clause)
         elif isinstance(clause, DistClause):
             timed.append((i, clause))
     engine = Engine(index_clauses(static_pairs), dynamic=set())
@@ -272,12 +287,36 @@ def normalise(program, notes: list[str]) -> NormalisedProgram:
     def is_static(goal: Term) -> bool:
         return _is_static(goal, static_inds, dynamic_inds)
 
-    normalizer = BodyNormalizer(derived, is_static)
-    raw: list[TimedRule] = []
-    for i, clause in timed:
-        rule = _rule(i, clause, normalizer, notes)
-        if rule is not None:
-            raw.append(rule)
+    for ind, clause in facts.items():
+        # never a generated frame axiom: absent at t+1 unless a clause asserts it
+        undefined.append((_pattern(ind), clause.loc))
+    # a derived predicate that calls itself beyond what inlining unfolds is computed:
+    # each of its clauses a per-step variable p(Args):t ~ val(true) := Body, absent
+    # (so \+ p:t holds) where no clause holds; calls read p(Args):t ~= true
+    materialised: set[str] = set()
+    while True:
+        normalizer = BodyNormalizer(derived, is_static, frozenset(facts) | _state_indicators(timed),
+                                    frozenset(materialised))
+        computed = [(i, DistClause(c.head, Time.NOW, Struct("val", (Atom("true"),)), c.body, c.arrow, c.loc,
+                                   c.term, c.text))
+                    for i, c in derived_clauses if indicator(c.head) in materialised]
+        attempt: list[str] = []   # the notes of this attempt (a retry would repeat them)
+        try:
+            raw = [rule for i, clause in sorted(timed + computed, key=lambda x: x[0])
+                   if (rule := _rule(i, clause, normalizer, attempt)) is not None]
+            notes.extend(attempt)
+            break
+        except Recursion as exc:
+            cycle = [ind for ind, _loc in exc.chain if ind != "\\+"]
+            new = set(cycle) - materialised - _RESERVED
+            if not new:
+                raise GroundingError(f"derived timed predicates call each other in a cycle: {_chain(exc.chain)}",
+                                     exc.chain[-1][1]) from None
+            materialised |= new
+    for ind in sorted(materialised):
+        first = next(c for _i, c in derived_clauses if indicator(c.head) == ind)
+        notes.append(f"{first.loc}: {ind} is recursive: computed at each step as a variable"
+                     " (true where a clause holds, absent otherwise)")
     # classify per-step variables: post-action if any rule reads the action (transitively)
     step_inds = {_head_ind(r) for r in raw if r.kind == STEP}
     post = set()
@@ -320,6 +359,37 @@ def normalise(program, notes: list[str]) -> NormalisedProgram:
     )
 
 
+def _chain(chain) -> str:
+    """A cycle of derived predicates, each at its clause: ``p/1 (f.pl:3:1) -> \\+ q/1 (f.pl:5:1) -> ...``."""
+    out, negated = [], False
+    for ind, loc in chain:
+        if ind == "\\+":
+            negated = True
+            continue
+        out.append(f"{'not ' if negated else ''}{ind} ({loc})")
+        negated = False
+    return " -> ".join(out)
+
+
+def _pattern(ind: str) -> Term:
+    """The most general term of ``name/arity``."""
+    name, arity = ind.rsplit("/", 1)
+    if int(arity) == 0:
+        return Atom(name)
+    return Struct(name, tuple(Var(f"_P{k}") for k in range(int(arity))))
+
+
+def _state_indicators(timed) -> frozenset[str]:
+    """The indicators of the variables a distributional t+1 or :0 clause defines: a body's
+    ``h:t`` on them reads ``h:t ~= true`` (HYPE's fact h, asserted as val(true))."""
+    out = set()
+    for _i, clause in timed:
+        if isinstance(clause, DistClause) and clause.time in (Time.NEXT, Time.INIT) \
+                and not isinstance(clause.head, Var):
+            out.add(indicator(clause.head))
+    return frozenset(out - _RESERVED)
+
+
 def _rule(i: int, clause, normalizer: BodyNormalizer, notes) -> TimedRule | None:
     head = clause.head
     ind = indicator(head) if not isinstance(head, Var) else None
@@ -350,12 +420,39 @@ def _rule(i: int, clause, normalizer: BodyNormalizer, notes) -> TimedRule | None
         for lit in literals(body):
             if isinstance(lit, ObsTest):
                 raise GroundingError("a per-step (h:t) rule cannot read observations; use h:t+1", lit.loc)
+        if not set(_term_vars(head)) <= _bound_vars(body):
+            # HYPE samples h:t when a body asks for it: the callers bind the head
+            body = (Wanted(head, loc=clause.loc),) + body
         return TimedRule(STEP, head, clause.dist, body, i, False, clause.loc, clause.text)
     if clause.time is Time.INIT:
         return TimedRule(PRIOR, head, clause.dist, body, i, False, clause.loc, clause.text)
     raise GroundingError(
         f"untimed random variable {to_text(head)} ~ ... is not supported in a planning domain", clause.loc
     )
+
+
+def _term_vars(t: Term) -> list[str]:
+    from .rules import term_variables
+
+    return [v for v in term_variables(t) if not v.startswith("_")]
+
+
+def _bound_vars(body) -> set[str]:
+    """The variables a body's positive literals mention (negations bind nothing)."""
+    from .ground import literal_terms
+    from .rules import Disj, Negation, term_variables
+
+    out: dict = {}
+    for lit in body:
+        if isinstance(lit, Negation):
+            continue
+        if isinstance(lit, Disj):
+            for alt in lit.alternatives:
+                out.update(dict.fromkeys(_bound_vars(alt)))
+            continue
+        for t in literal_terms(lit):
+            term_variables(t, out)
+    return set(out)
 
 
 def _head_ind(rule: TimedRule) -> str | None:
