@@ -694,6 +694,78 @@ def _print_run_summary(data: dict) -> None:
     _console().print(table, highlight=False)
 
 
+
+class _EvaluateCommand(RegistryCommand):
+    """``evaluate``'s options: every backend's, HYPE's ``--episodes`` (per decision) as ``--hype-episodes``."""
+
+    def declared(self):
+        params, fields = super().declared()
+        for param in params:
+            if "--episodes" in param.opts:
+                param.opts = ["--hype-episodes"]
+        return params, fields
+
+
+@cli.command("evaluate", cls=_EvaluateCommand, backends="all")
+@model_argument
+@instance_argument
+@compile_options
+@click.option("--backend", default="vi", show_default=True,
+              help=_backend_help()[:-1] + ", random (uniform over the applicable actions: the baseline).")
+@click.option("--episodes", "n_episodes", type=int, default=30, show_default=True,
+              help="Closed-loop episodes, each of the model's horizon.")
+@click.option("--seed", type=int, default=None, help="Random seed (the same seed gives the same episodes).")
+@click.option("--horizon", "--depth", "horizon", type=int, default=None, help="Steps per episode; default: the model's.")
+@click.option("--discount", type=float, default=None, help="Discount factor; default: the model's.")
+@click.option("--optimum/--no-optimum", default=True, show_default=True,
+              help="Compute VI's V(s0) and the IPPC score where the flat model enumerates within --max-states.")
+@click.option("--json", "as_json", is_flag=True, help="Print the evaluation as JSON.")
+@handles_errors
+@bounded
+def evaluate_cmd(model, instance, copts, declared, max_states, verbose, backend, n_episodes, seed, horizon, discount,
+                 optimum, as_json):
+    """Run N closed-loop episodes of MODEL, every step a fresh decision of the backend.
+
+    Reports the mean return with its standard error, the time per decision
+    and, where value iteration applies, its optimum V(s0) and the IPPC score
+    (R - R_random) / (V(s0) - R_random). `symbio evaluate --backend X --help`
+    lists backend X's options (HYPE's --episodes is --hype-episodes here).
+    """
+    from .backends import settings_for
+    from .backends.evaluate import evaluate, evaluation_backend
+    from .compiler import compile_file
+
+    max_states = _max_states(max_states)
+    _at_least("--seed", seed, 0)
+    _at_least("--episodes", n_episodes, 1)
+    _at_least("--horizon", horizon, 1)
+    chosen = evaluation_backend(backend)
+    settings = settings_for(chosen, horizon=horizon, discount=discount, seed=seed, **declared.backend_values(chosen))
+    compiled = compile_file(model, instance, copts)
+    _notes(compiled, verbose)
+    progress = None
+    if verbose:
+        progress = lambda ep, ret: click.echo(f"episode {ep + 1}/{n_episodes}: return {ret:.4f}", err=True)  # noqa: E731
+    result = evaluate(compiled.model, backend, n_episodes, settings, max_states, optimum, progress)
+    data = result.to_json()
+    if as_json:
+        _emit_json(data)
+        return
+    fmt = lambda v: "n/a" if v is None else f"{v:.4f}"  # noqa: E731
+    click.echo(f"{result.backend}, {n_episodes} episode(s) of {result.horizon} steps (discount {result.discount}):"
+               f" mean return {result.mean:.4f} ± {fmt(result.stderr)} (standard error)")
+    lat = data["decision_time_s"]
+    click.echo(f"{data['decisions']} decisions: p50 {lat['p50']:.4f} s, p95 {lat['p95']:.4f} s, max {lat['max']:.4f} s"
+               f" per decision ({result.time_s:.2f} s in all)")
+    if result.optimum is not None:
+        score = data["score"]
+        click.echo(f"value iteration's optimum V(s0) {result.optimum:.4f}; random policy {fmt(result.random_mean)}"
+                   f" ± {fmt(result.random_stderr)}; score {fmt(score)}"
+                   + ("" if score is None or 0 <= score <= 1 else f" (clipped {data['score_clipped']:.4f})"))
+    for note in result.notes:
+        click.echo(f"note: {note}")
+
+
 def main(argv=None):
     """Console-script entry point.
 

@@ -86,8 +86,21 @@ class ValueIterationBackend:
 
         entry = self._solved.find(structure, answers)
         if entry is None:
-            return None
-        _, _, flat, result = entry
+            # the same model at another horizon (a closed-loop episode's steps to go): its flat model is
+            # still good, only the backups are done again (no second enumeration)
+            def contains(entry) -> bool:
+                h, d, flat, _ = entry
+                return d == discount and (h is None) == (horizon is None) and flat.n_states <= problem.max_states \
+                    and bool((flat.lookup(rows) >= 0).all())
+
+            other = self._solved.find(structure, contains)
+            if other is None:
+                return None
+            flat = other[2]
+            result = solve_flat(flat, horizon, discount)
+            self._solved.put(structure, (horizon, discount, flat, result))
+        else:
+            _, _, flat, result = entry
         ids = flat.lookup(rows)
         probs = np.array([i.prob for i in problem.model.initial])
         q_root, action, value = root_q(flat, ids, probs, result.next_values, discount, result.values)
