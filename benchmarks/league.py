@@ -1,0 +1,247 @@
+"""The planner league: vi, uct, hype and random in closed loop, scored the IPPC way (issue 12).
+
+Every instance is played with :func:`symbio.backends.evaluate.evaluate`
+(the engine of ``symbio evaluate``): episodes of the instance's horizon in
+which every step is a fresh decision of one backend object per episode
+(a session: UCT keeps its tree, HYPE its episodes) at the steps still to
+go, under a per-decision deadline, the world sampled from the model. The
+worlds are common to the backends (episode ``e`` draws from
+``default_rng([seed, e])``).
+
+* ``vi`` is scored by its exact expectation, V(s0) (value iteration on the
+  flat model, where it enumerates within ``--max-states``): that is its
+  closed-loop mean return, without sampling noise;
+* ``random`` by the vectorised simulator's 10,000 episodes of the uniform
+  policy;
+* ``uct`` and ``hype`` by ``--rounds`` closed-loop episodes per deadline
+  (``hype`` after ``warm_up()``: its compiled flat loop).
+
+Score per instance: ``(R - R_random) / (R_best - R_random)`` clipped to
+[0, 1], ``R_best`` = VI's optimum where it exists, else the best mean any
+backend reached on that instance. Instances: IPPC 2011 instances 1 and 2 of
+SysAdmin, GameOfLife, Elevators, CrossingTraffic, Navigation and
+SkillTeaching (``rddlrepository``), and the case-study states (the seed
+paper's decisions, ``domains/ddc/scenarios``), each as a start.
+
+    python benchmarks/league.py --deadlines 0.1 --rounds 10 --out league.jsonl
+    python benchmarks/league.py --deadlines 1 --suite cases --backends hype --rounds 5 --out league.jsonl
+    python benchmarks/league.py --report league.jsonl        # the table from every row measured so far
+
+Rows are appended to ``--out`` as they are measured (one JSON object per
+backend, instance and deadline), so a long run that is stopped keeps what
+it measured; ``--report`` merges them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import json
+import math
+import os
+import sys
+import time
+from collections import defaultdict
+
+import numpy as np
+
+from symbio.backends import Problem, settings_for
+from symbio.backends.evaluate import evaluate, evaluation_backend, random_baseline
+from symbio.backends.value_iteration import finite_horizon
+from symbio.compiler import DdcOptions, compile_file
+from symbio.errors import LimitError
+
+DOMAINS = ("SysAdmin", "GameOfLife", "Elevators", "CrossingTraffic", "Navigation", "SkillTeaching")
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SCENARIOS = os.path.join(REPO, "domains", "ddc", "scenarios")
+CASES = ("wandering_1.pl", "wandering_2.txt", "wandering_3.txt", "wandering_4.json", "mission_bed_1.txt",
+         "mission_bed_2.txt", "mission_kitchen_1.pl", "mission_kitchen_2.txt", "mission_kitchen_3.txt",
+         "mission_kitchen_4.json", "mission_kitchen_5.txt")
+
+# PROST (its IPC 2011 configuration against rddlsim on this machine, horizon 40, 30 rounds unless noted),
+# from issue 12: instance -> (mean, standard error) at 0.1 s and at 1 s per decision
+PROST = {
+    ("SysAdmin", 1): ((333.48, 3.19), (343.90, 7.15)),
+    ("GameOfLife", 1): ((191.27, 8.64), (209.13, 2.76)),
+    ("Elevators", 1): ((-43.98, 2.52), (-40.10, 4.44)),
+    ("CrossingTraffic", 1): ((-4.57, 0.18), (-4.57, 0.18)),
+    ("Navigation", 1): ((-9.07, 1.07), (-9.07, 1.07)),
+    ("SkillTeaching", 1): ((67.52, 0.96), (68.08, 0.97)),
+    ("SysAdmin", 2): ((263.39, 8.65), None),
+    ("GameOfLife", 2): ((111.73, 7.51), None),
+    ("Elevators", 2): ((-20.07, 1.55), None),
+    ("CrossingTraffic", 2): ((-5.33, 0.24), None),
+    ("Navigation", 2): ((-13.33, 1.95), None),
+    ("SkillTeaching", 2): ((79.89, 1.43), None),
+}
+
+
+def ippc_files(domain: str, number: int) -> tuple[str, str]:
+    import importlib.util
+
+    spec = importlib.util.find_spec("rddlrepository")
+    if spec is None or spec.origin is None:
+        sys.exit("the rddlrepository package is not installed (pip install rddlrepository)")
+    base = os.path.join(os.path.dirname(spec.origin), "archive", "competitions", "IPPC2011", domain, "MDP")
+    inst = os.path.join(base, f"instance{number}.rddl")
+    if not os.path.exists(inst):
+        sys.exit(f"{domain} has no instance {number} ({len(glob.glob(os.path.join(base, 'instance*.rddl')))}"
+                 f" instances in {base})")
+    return os.path.join(base, "domain.rddl"), inst
+
+
+def instances(suite: str, domains, numbers):
+    """(name, thunk compiling the model) for each instance of the suite."""
+    out = []
+    if suite in ("ippc", "all"):
+        for d in domains:
+            for n in numbers:
+                out.append((f"{d} {n}", lambda d=d, n=n: compile_file(*ippc_files(d, n)).model))
+    if suite in ("cases", "all"):
+        for case in CASES:
+            domain = os.path.join(REPO, "domains", "ddc", case.split("_")[0] + ".pl")
+            out.append((case.rsplit(".", 1)[0], lambda domain=domain, case=case: compile_file(
+                domain, None, DdcOptions(observations=os.path.join(SCENARIOS, case))).model))
+    return out
+
+
+def emit(out_path: str | None, row: dict) -> None:
+    line = json.dumps(row, allow_nan=False)
+    print(line if out_path is None else _brief(row), flush=True)
+    if out_path:
+        with open(out_path, "a") as fh:
+            fh.write(line + "\n")
+
+
+def _brief(row: dict) -> str:
+    se = "" if row.get("se") is None else f" ± {row['se']:.2f}"
+    t = row.get("time_s", {})
+    lat = f", p50 {1e3 * t['p50']:.1f} ms p95 {1e3 * t['p95']:.1f} ms max {1e3 * t['max']:.0f} ms" if t else ""
+    return (f"{row['instance']:>22} {row['backend']:>6} @ {row.get('deadline') or '-'!s:>5}: "
+            f"{row['mean']:.2f}{se} ({row.get('rounds', '-')} rounds{lat})")
+
+
+def measure(args) -> None:
+    backends = args.backends.split(",")
+    deadlines = [float(x) for x in args.deadlines.split(",")]
+    numbers = [int(x) for x in args.instances.split(",")]
+    for name, build in instances(args.suite, args.domains.split(","), numbers):
+        t0 = time.perf_counter()
+        model = build()
+        horizon, discount = model.horizon, model.discount
+        base = {"instance": name, "horizon": horizon, "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
+        if "vi" in backends:
+            try:
+                flat = Problem(model, args.max_states).flat
+                res = finite_horizon(flat, horizon, discount, keep_policy=False)
+                emit(args.out, base | {"backend": "vi", "mean": float(res.root_value), "se": None, "exact": True,
+                                       "states": flat.n_states, "wall_s": time.perf_counter() - t0,
+                                       "load": os.getloadavg()[0]})
+            except LimitError as err:
+                print(f"{name}: no VI ({err.message})", file=sys.stderr, flush=True)
+        if "random" in backends:
+            t1 = time.perf_counter()
+            mean, se = random_baseline(model, horizon, discount, args.seed)
+            emit(args.out, base | {"backend": "random", "mean": mean, "se": se, "rounds": 10_000,
+                                   "wall_s": time.perf_counter() - t1, "load": os.getloadavg()[0]})
+        for deadline in deadlines:
+            for b in ("uct", "hype"):
+                if b not in backends:
+                    continue
+                t1 = time.perf_counter()
+                load0 = os.getloadavg()[0]
+                settings = settings_for(evaluation_backend(b), seed=args.seed, deadline=deadline)
+                ev = evaluate(model, b, args.rounds, settings, args.max_states, with_optimum=False)
+                data = ev.to_json()
+                emit(args.out, base | {"backend": b, "deadline": deadline, "mean": ev.mean, "se": ev.stderr,
+                                       "rounds": args.rounds, "returns": list(ev.returns),
+                                       "time_s": data["decision_time_s"], "cpu_s": data["decision_cpu_s"],
+                                       "decisions": data["decisions"], "wall_s": time.perf_counter() - t1,
+                                       "load": (load0 + os.getloadavg()[0]) / 2})
+
+
+def _clip(x: float) -> float:
+    return min(1.0, max(0.0, x))
+
+
+def report(paths) -> str:
+    rows = []
+    for p in paths:
+        with open(p) as fh:
+            rows += [json.loads(line) for line in fh if line.strip()]
+    by = defaultdict(dict)  # instance -> (backend, deadline) -> the latest row
+    for r in rows:
+        by[r["instance"]][(r["backend"], r.get("deadline"))] = r
+    cols = sorted({(b, d) for inst in by.values() for (b, d) in inst if d is not None}, key=lambda k: (k[0], k[1]))
+    head = ["instance", "VI V(s0)", "random"] + [f"{b} {d:g} s" for b, d in cols] + ["PROST 0.1 s", "PROST 1 s"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    scores = defaultdict(list)  # (domain, column) -> scores
+    for name, got in by.items():
+        vi = got.get(("vi", None))
+        rnd = got.get(("random", None))
+        means = [r["mean"] for k, r in got.items() if k[0] != "random"]
+        best = vi["mean"] if vi else (max(means) if means else None)
+        r_rand = rnd["mean"] if rnd else None
+
+        def cell(mean, se=None, rounds=None):
+            text = f"{mean:.2f}" + ("" if se is None else f" ± {se:.2f}")
+            if best is not None and r_rand is not None and abs(best - r_rand) > 1e-9:
+                s = _clip((mean - r_rand) / (best - r_rand))
+                text += f" ({s:.2f})"
+            return text + ("" if rounds is None else f" [{rounds}]")
+
+        row = [name, cell(vi["mean"]) + f" {vi['states']:,} states" if vi else "does not enumerate",
+               f"{r_rand:.2f}" if rnd else "-"]
+        domain = name.split(" ")[0] if " " in name else "case studies"
+        for b, d in cols:
+            r = got.get((b, d))
+            if r is None:
+                row.append("-")
+                continue
+            row.append(cell(r["mean"], r.get("se"), r.get("rounds")))
+            if best is not None and r_rand is not None and abs(best - r_rand) > 1e-9:
+                scores[(domain, (b, d))].append(_clip((r["mean"] - r_rand) / (best - r_rand)))
+        key = tuple(name.rsplit(" ", 1)) if " " in name else None
+        prost = PROST.get((key[0], int(key[1]))) if key else None
+        for p in (prost or (None, None)):
+            row.append("-" if p is None else cell(p[0], p[1]))
+        lines.append("| " + " | ".join(row) + " |")
+    lines += ["", "per-domain mean score (clipped):", "",
+              "| domain | " + " | ".join(f"{b} {d:g} s" for b, d in cols) + " |", "|" + "---|" * (len(cols) + 1)]
+    for domain in dict.fromkeys(k[0] for k in scores):
+        vals = [np.mean(scores[(domain, c)]) if scores.get((domain, c)) else None for c in cols]
+        lines.append(f"| {domain} | " + " | ".join("-" if v is None else f"{v:.2f}" for v in vals) + " |")
+    dates = sorted({r["date"] for r in rows})
+    loads = [r["load"] for r in rows if "load" in r]
+    lines += ["", f"measured {dates[0]} to {dates[-1]}, load average {min(loads):.1f}-{max(loads):.1f} on"
+              f" {os.cpu_count()} CPUs; (score) clipped to [0, 1]; [rounds]" if rows else ""]
+    return "\n".join(lines)
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--suite", choices=("ippc", "cases", "all"), default="all")
+    ap.add_argument("--domains", default=",".join(DOMAINS), help="comma-separated IPPC 2011 domains")
+    ap.add_argument("--instances", default="1,2", help="comma-separated instance numbers")
+    ap.add_argument("--backends", default="vi,random,uct,hype")
+    ap.add_argument("--deadlines", default="0.1", help="comma-separated seconds per decision")
+    ap.add_argument("--rounds", type=int, default=10, help="closed-loop episodes per backend, instance, deadline")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--max-states", type=int, default=1_000_000, help="VI's enumeration limit")
+    ap.add_argument("--out", help="append the rows (JSON lines) here")
+    ap.add_argument("--report", nargs="+", metavar="JSONL", help="print the table of these rows and stop")
+    args = ap.parse_args(argv)
+    if args.report:
+        print(report(args.report))
+        return
+    unknown = set(args.domains.split(",")) - set(DOMAINS)
+    if unknown:
+        sys.exit(f"unknown domains {', '.join(sorted(unknown))}; known: {', '.join(DOMAINS)}")
+    measure(args)
+    if args.out:
+        print()
+        print(report([args.out]))
+
+
+if __name__ == "__main__":
+    main()
