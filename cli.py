@@ -336,16 +336,19 @@ def compile_cmd(model, instance, copts, declared, max_states, verbose, as_json, 
                 timings, explain, check, no_enumerate):
     """Compile MODEL (and an RDDL INSTANCE) to the grounded MDP; report its size.
 
-    Past --max-states the summary still comes (reachable states not
-    known, a note why; -o is written: the IR does not depend on it) and the
-    exit code is 7.
+    Without --max-states the enumeration stops after 5 CPU seconds
+    (reachable states null, a note why, exit 0); --max-states N enumerates
+    up to N states however long it takes. Past --max-states the summary
+    still comes (reachable states not known, a note why; -o is written: the
+    IR does not depend on it) and the exit code is 7.
     """
     from .compiler import compile_file
     from .compiler.explain import frame_axiom_report
-    from .compiler.mdp.flatten import build_flat
+    from .compiler.mdp.flatten import COMPILE_BUDGET_S, EnumerationBudget, build_flat
     from .compiler.ir.json_form import dumps
     from .errors import LimitError
 
+    budget_s = COMPILE_BUDGET_S if max_states is None else None  # --max-states N asks for up to N states
     max_states = _max_states(max_states)
     if output is not None:
         check_output(output)  # before the work: an output that cannot be replaced is known now
@@ -358,7 +361,9 @@ def compile_cmd(model, instance, copts, declared, max_states, verbose, as_json, 
     limit = None
     if not (check or no_enumerate):
         try:
-            flat = build_flat(m, max_states, compiled.timings)
+            flat = build_flat(m, max_states, compiled.timings, budget_s=budget_s)
+        except EnumerationBudget as err:  # not asked to enumerate further: a note, not an error
+            limit_note = err.message
         except LimitError as err:
             limit, limit_note = err, err.message
     text = dumps(m) if output else None
@@ -734,7 +739,9 @@ def evaluate_cmd(model, instance, copts, declared, max_states, verbose, backend,
     from .backends import settings_for
     from .backends.evaluate import evaluate, evaluation_backend
     from .compiler import compile_file
+    from .compiler.mdp.flatten import COMPILE_BUDGET_S
 
+    budget_s = COMPILE_BUDGET_S if max_states is None else None  # the optimum's enumeration, as compile's
     max_states = _max_states(max_states)
     _at_least("--seed", seed, 0)
     _at_least("--episodes", n_episodes, 1)
@@ -746,7 +753,7 @@ def evaluate_cmd(model, instance, copts, declared, max_states, verbose, backend,
     progress = None
     if verbose:
         progress = lambda ep, ret: click.echo(f"episode {ep + 1}/{n_episodes}: return {ret:.4f}", err=True)  # noqa: E731
-    result = evaluate(compiled.model, backend, n_episodes, settings, max_states, optimum, progress)
+    result = evaluate(compiled.model, backend, n_episodes, settings, max_states, optimum, progress, budget_s)
     data = result.to_json()
     if as_json:
         _emit_json(data)

@@ -40,6 +40,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..compiler.ir.model import UNDEF, InitialState, Model
+from ..compiler.mdp.flatten import build_flat
 from ..compiler.mdp.sampler import FactoredSampler
 from ..compiler.mdp.simulator import RandomPolicy, Simulator
 from ..errors import LimitError, SolverError, UsageError
@@ -193,10 +194,12 @@ class Evaluation:
         }
 
 
-def optimum(model: Model, horizon: int, discount: float, max_states: int) -> tuple[float | None, str | None]:
-    """VI's V(s0) at ``horizon``, or (None, why) when the flat model does not enumerate within ``max_states``."""
+def optimum(model: Model, horizon: int, discount: float, max_states: int,
+            budget_s: float | None = None) -> tuple[float | None, str | None]:
+    """VI's V(s0) at ``horizon``, or (None, why) when the flat model does not enumerate within ``max_states``
+    (and ``budget_s`` CPU seconds, when given: ``symbio compile``'s budget)."""
     try:
-        flat = Problem(model, max_states).flat
+        flat = build_flat(model, max_states, budget_s=budget_s)
     except LimitError as err:
         return None, f"no optimum: {err.message}"
     return float(finite_horizon(flat, horizon, discount, keep_policy=False).root_value), None
@@ -212,13 +215,15 @@ def random_baseline(model: Model, horizon: int, discount: float, seed: int | Non
 
 
 def evaluate(model: Model, backend_name: str, episodes: int, settings: SolveSettings,
-             max_states: int, with_optimum: bool = True, progress=None) -> Evaluation:
+             max_states: int, with_optimum: bool = True, progress=None,
+             optimum_budget_s: float | None = None) -> Evaluation:
     """``episodes`` closed-loop episodes of ``backend_name`` on ``model`` (see the module's docstring).
 
     ``settings`` are the backend's (``settings_for``): its horizon and
     discount are the episodes' (default: the model's), its seed the base of
     every draw; each decision gets the steps still to go and its own seed.
-    ``progress(episode, return)`` is called after each episode.
+    ``progress(episode, return)`` is called after each episode;
+    ``optimum_budget_s`` bounds the optimum's enumeration in CPU seconds.
     """
     if episodes < 1:
         raise UsageError(f"--episodes must be at least 1 (got {episodes})")
@@ -270,7 +275,7 @@ def evaluate(model: Model, backend_name: str, episodes: int, settings: SolveSett
     notes = []
     opt = rmean = rse = None
     if with_optimum:
-        opt, why = optimum(model, horizon, discount, max_states)
+        opt, why = optimum(model, horizon, discount, max_states, optimum_budget_s)
         if why:
             notes.append(why)
         rmean, rse = random_baseline(model, horizon, discount, settings.seed, sampler=sampler)

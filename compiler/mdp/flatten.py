@@ -25,6 +25,11 @@ from .program import ActionProgram, specialize_cpd, specialize_reward  # noqa: F
 from ..ir.values import format_value
 
 DEFAULT_MAX_STATES = 2_000_000
+# CPU seconds ``symbio compile`` enumerates for when --max-states is not given (benchmarks/enumeration_budget.py:
+# the states per CPU second vary a hundredfold across the IPPC corpus, 100 to 20,000, so a budget of states
+# cannot bound the time; every instance 1 that enumerates at all does so in under 4 CPU seconds, SysAdmin 1's
+# 1,024 states with their 11 million branches the slowest)
+COMPILE_BUDGET_S = 5.0
 _CHUNK_ROWS = 1 << 18  # rows of one batch of (state, action) pairs
 _FLUSH_ROWS = 1 << 22  # successor rows held before they become state ids
 DEFAULT_MAX_TRANSITIONS = 50_000_000
@@ -182,10 +187,36 @@ class _StateIndex:
 # --- the builder ---------------------------------------------------------------------
 
 
+class EnumerationBudget(LimitError):
+    """The enumeration ran out of its CPU budget (``build_flat(budget_s=...)``): not a failure of the model."""
+
+
+class _Budget:
+    """A CPU-time budget (the process's, so a busy machine does not change where it stops)."""
+
+    def __init__(self, seconds: float | None):
+        self.seconds = seconds
+        self.end = None if seconds is None else time.process_time() + seconds
+        self.states = 0
+        self.branches = 0
+
+    def check(self) -> None:
+        if self.end is not None and time.process_time() > self.end:
+            raise EnumerationBudget(
+                f"not enumerated: the budget of {self.seconds:g} CPU seconds ran out after {self.states:,} states"
+                f" and {self.branches:,} successor branches (give --max-states N to enumerate up to N states)")
+
+
 def build_flat(model: Model, max_states: int = DEFAULT_MAX_STATES, timings: dict | None = None,
-               max_transitions: int = DEFAULT_MAX_TRANSITIONS) -> FlatModel:
-    """Enumerate the states reachable from the initial states of ``model``."""
+               max_transitions: int = DEFAULT_MAX_TRANSITIONS, budget_s: float | None = None) -> FlatModel:
+    """Enumerate the states reachable from the initial states of ``model``.
+
+    ``budget_s``: stop (:class:`EnumerationBudget`, a LimitError) after that
+    many CPU seconds of the process; checked between batches and between
+    the variables a batch branches on.
+    """
     t0 = time.perf_counter()
+    budget = _Budget(budget_s)
     tables = Tables(model)
     compiler = Compiler(tables)
     undef_state, undef_interm = model.may_be_undefined()
@@ -269,8 +300,10 @@ def build_flat(model: Model, max_states: int = DEFAULT_MAX_STATES, timings: dict
             pending = [rows_a[lo : lo + _CHUNK_ROWS] for lo in range(0, rows_a.size, _CHUNK_ROWS)][::-1]
             while pending:
                 chunk = pending.pop()
+                budget.states, budget.branches = index.count, branches
+                budget.check()
                 try:
-                    nxt, src, prob, rsum, chunk_hits = _expand_chunk(prog, S[chunk], Vs, Vi)
+                    nxt, src, prob, rsum, chunk_hits = _expand_chunk(prog, S[chunk], Vs, Vi, budget.check)
                 except _TooManyBranches:
                     if chunk.size == 1:
                         raise LimitError(
@@ -348,11 +381,12 @@ class _TooManyBranches(Exception):
     pass
 
 
-def _expand_chunk(prog: ActionProgram, cur: np.ndarray, Vs: int, Vi: int):
+def _expand_chunk(prog: ActionProgram, cur: np.ndarray, Vs: int, Vi: int, check=None):
     """Successor branches of the states ``cur`` under one action.
 
     Returns next-state rows, the source row of each, their probabilities, the
     expected reward per state and how often each variable's default applied.
+    ``check()`` is called between variables (a budget that may stop it).
     """
     m = cur.shape[0]
     batch = Batch(cur, None, np.zeros((m, Vi), np.int64), np.zeros((m, Vs), np.int64))
@@ -360,10 +394,14 @@ def _expand_chunk(prog: ActionProgram, cur: np.ndarray, Vs: int, Vi: int):
     prob = np.ones(m)
     hits = np.zeros(Vs + Vi, dtype=np.int64)
     for k, ev in enumerate(prog.interm):
+        if check is not None:
+            check()
         before = ev.default_rows
         batch, base, prob = branch_on(ev, batch, base, prob, Layer.INTERM, k)
         hits[Vs + k] += ev.default_rows - before
     for j, ev in enumerate(prog.next):
+        if check is not None:
+            check()
         before = ev.default_rows
         batch, base, prob = branch_on(ev, batch, base, prob, Layer.NEXT, j)
         hits[j] += ev.default_rows - before
