@@ -762,8 +762,8 @@ def evaluate_cmd(model, instance, copts, declared, max_states, verbose, backend,
     click.echo(f"{result.backend}, {n_episodes} episode(s) of {result.horizon} steps (discount {result.discount}):"
                f" mean return {result.mean:.4f} ± {fmt(result.stderr)} (standard error)")
     lat = data["decision_time_s"]
-    click.echo(f"{data['decisions']} decisions: p50 {lat['p50']:.4f} s, p95 {lat['p95']:.4f} s, max {lat['max']:.4f} s"
-               f" per decision ({result.time_s:.2f} s in all)")
+    click.echo(f"{data['decisions']} decisions: p50 {fmt(lat['p50'])} s, p95 {fmt(lat['p95'])} s,"
+               f" max {fmt(lat['max'])} s per decision ({result.time_s:.2f} s in all)")
     if result.optimum is not None:
         score = data["score"]
         click.echo(f"value iteration's optimum V(s0) {result.optimum:.4f}; random policy {fmt(result.random_mean)}"
