@@ -154,7 +154,7 @@ def measure(args) -> None:
                 ev = evaluate(model, b, args.rounds, settings, args.max_states, with_optimum=False)
                 data = ev.to_json()
                 emit(args.out, base | {"backend": b, "deadline": deadline, "mean": ev.mean, "se": ev.stderr,
-                                       "rounds": args.rounds, "returns": list(ev.returns),
+                                       "rounds": args.rounds, "seed": args.seed, "returns": list(ev.returns),
                                        "time_s": data["decision_time_s"], "cpu_s": data["decision_cpu_s"],
                                        "decisions": data["decisions"], "wall_s": time.perf_counter() - t1,
                                        "load": (load0 + os.getloadavg()[0]) / 2})
@@ -169,9 +169,16 @@ def report(paths) -> str:
     for p in paths:
         with open(p) as fh:
             rows += [json.loads(line) for line in fh if line.strip()]
-    by = defaultdict(dict)  # instance -> (backend, deadline) -> the latest row
+    by = defaultdict(dict)  # instance -> (backend, deadline) -> the latest row, or the pooled episodes
     for r in rows:
-        by[r["instance"]][(r["backend"], r.get("deadline"))] = r
+        key = (r["backend"], r.get("deadline"))
+        old = by[r["instance"]].get(key)
+        if old is not None and "returns" in old and "returns" in r and r.get("seed") != old.get("seed"):
+            returns = old["returns"] + r["returns"]  # another seed's episodes of the same backend: pooled
+            x = np.array(returns)
+            r = dict(r, returns=returns, rounds=x.size, mean=float(x.mean()),
+                     se=float(x.std(ddof=1) / math.sqrt(x.size)), seed=f"{old.get('seed')},{r.get('seed')}")
+        by[r["instance"]][key] = r
     cols = sorted({(b, d) for inst in by.values() for (b, d) in inst if d is not None}, key=lambda k: (k[0], k[1]))
     head = ["instance", "VI V(s0)", "random"] + [f"{b} {d:g} s" for b, d in cols] + ["PROST 0.1 s", "PROST 1 s"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
