@@ -14,7 +14,9 @@ worlds are common to the backends (episode ``e`` draws from
 * ``random`` by the vectorised simulator's 10,000 episodes of the uniform
   policy;
 * ``uct`` and ``hype`` by ``--rounds`` closed-loop episodes per deadline
-  (``hype`` after ``warm_up()``: its compiled flat loop).
+  (``hype`` after ``warm_up()``: its compiled flat loop). HYPE stops at its
+  300 episodes when they take less than the deadline; ``--hype-episodes
+  100000`` makes it use the whole deadline (rows ``hype-100000``).
 
 Score per instance: ``(R - R_random) / (R_best - R_random)`` clipped to
 [0, 1], ``R_best`` = VI's optimum where it exists, else the best mean any
@@ -150,10 +152,12 @@ def measure(args) -> None:
                     continue
                 t1 = time.perf_counter()
                 load0 = os.getloadavg()[0]
-                settings = settings_for(evaluation_backend(b), seed=args.seed, deadline=deadline)
+                extra = {"episodes": args.hype_episodes} if b == "hype" and args.hype_episodes else {}
+                settings = settings_for(evaluation_backend(b), seed=args.seed, deadline=deadline, **extra)
                 ev = evaluate(model, b, args.rounds, settings, args.max_states, with_optimum=False)
                 data = ev.to_json()
-                emit(args.out, base | {"backend": b, "deadline": deadline, "mean": ev.mean, "se": ev.stderr,
+                label = f"hype-{args.hype_episodes}" if extra else b
+                emit(args.out, base | {"backend": label, "deadline": deadline, "mean": ev.mean, "se": ev.stderr,
                                        "rounds": args.rounds, "seed": args.seed, "returns": list(ev.returns),
                                        "time_s": data["decision_time_s"], "cpu_s": data["decision_cpu_s"],
                                        "decisions": data["decisions"], "wall_s": time.perf_counter() - t1,
@@ -234,6 +238,9 @@ def main(argv=None) -> None:
     ap.add_argument("--deadlines", default="0.1", help="comma-separated seconds per decision")
     ap.add_argument("--rounds", type=int, default=10, help="closed-loop episodes per backend, instance, deadline")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--hype-episodes", type=int, default=None,
+                    help="HYPE's episodes per decision (default 300, which it often finishes before the deadline);"
+                         " its rows are labelled hype-N")
     ap.add_argument("--max-states", type=int, default=1_000_000, help="VI's enumeration limit")
     ap.add_argument("--out", help="append the rows (JSON lines) here")
     ap.add_argument("--report", nargs="+", metavar="JSONL", help="print the table of these rows and stop")
