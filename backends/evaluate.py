@@ -216,14 +216,17 @@ def random_baseline(model: Model, horizon: int, discount: float, seed: int | Non
 
 def evaluate(model: Model, backend_name: str, episodes: int, settings: SolveSettings,
              max_states: int, with_optimum: bool = True, progress=None,
-             optimum_budget_s: float | None = None) -> Evaluation:
+             optimum_budget_s: float | None = None, on_step=None) -> Evaluation:
     """``episodes`` closed-loop episodes of ``backend_name`` on ``model`` (see the module's docstring).
 
     ``settings`` are the backend's (``settings_for``): its horizon and
     discount are the episodes' (default: the model's), its seed the base of
     every draw; each decision gets the steps still to go and its own seed.
     ``progress(episode, return)`` is called after each episode;
-    ``optimum_budget_s`` bounds the optimum's enumeration in CPU seconds.
+    ``optimum_budget_s`` bounds the optimum's enumeration in CPU seconds;
+    ``on_step(episode, t, row, action)`` sees every decision (the state's
+    row of value indices and the chosen action's index), e.g. to sum its
+    loss against VI's Q.
     """
     if episodes < 1:
         raise UsageError(f"--episodes must be at least 1 (got {episodes})")
@@ -265,6 +268,8 @@ def evaluate(model: Model, backend_name: str, episodes: int, settings: SolveSett
                 raise SolverError(f"--backend {name} chose {decision.action}, not applicable at step {t} of"
                                   f" episode {ep}")
             executed.append(decision.action)
+            if on_step is not None:
+                on_step(ep, t, row[0].copy(), a)
             row, reward = sampler.step(row, np.array([a]), rng)
             total += scale * float(reward[0])
             scale *= discount

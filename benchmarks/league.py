@@ -14,7 +14,10 @@ worlds are common to the backends (episode ``e`` draws from
 * ``random`` by the vectorised simulator's 10,000 episodes of the uniform
   policy;
 * ``uct`` and ``hype`` by ``--rounds`` closed-loop episodes per deadline
-  (``hype`` after ``warm_up()``: its compiled flat loop). HYPE stops at its
+  (``hype`` after ``warm_up()``: its compiled flat loop), and where the
+  instance enumerates, by the summed losses of their decisions against
+  VI's Q too (:class:`Regret`: an unbiased estimate of V(s0) minus the
+  expected return). HYPE stops at its
   300 episodes when they take less than the deadline; ``--hype-episodes
   100000`` makes it use the whole deadline (rows ``hype-100000``).
 
@@ -107,6 +110,33 @@ def instances(suite: str, domains, numbers):
     return out
 
 
+class Regret:
+    """VI's values at every (state, steps to go) of an enumerated instance: the loss of each decision.
+
+    A policy's expected return is V*(s0) minus the expected discounted sum
+    of its decisions' losses V*_h(s) - Q*_h(s, a) along its trajectory, so
+    the episodes' summed losses estimate its score with far less noise than
+    their returns do (the world's luck cancels out).
+    """
+
+    def __init__(self, flat, horizon: int, discount: float):
+        self.flat, self.discount = flat, discount
+        self.P = [flat.P(a) for a in range(flat.n_actions)]
+        self.levels = [np.zeros(flat.n_states)]
+        for _ in range(horizon):
+            prev = self.levels[-1]
+            q = np.stack([flat.reward[a] + discount * (self.P[a] @ prev) for a in range(flat.n_actions)])
+            q = np.where(flat.applicable, q, -np.inf)
+            with np.errstate(invalid="ignore"):
+                best = q.max(axis=0)
+            self.levels.append(np.where(flat.terminal, flat.terminal_reward, best))
+
+    def loss(self, row, action: int, h: int) -> float:
+        s = int(self.flat.lookup(row[None, :])[0])
+        q = self.flat.reward[action, s] + self.discount * float((self.P[action][s] @ self.levels[h - 1])[0])
+        return float(self.levels[h][s] - q)
+
+
 def emit(out_path: str | None, row: dict) -> None:
     line = json.dumps(row, allow_nan=False)
     print(line if out_path is None else _brief(row), flush=True)
@@ -132,14 +162,20 @@ def measure(args) -> None:
         model = build()
         horizon, discount = model.horizon, model.discount
         base = {"instance": name, "horizon": horizon, "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
-        if "vi" in backends:
+        regret = None
+        if "vi" in backends or args.regret:
             try:
                 flat = Problem(model, args.max_states).flat
+                regret = None
+                if args.regret:
+                    regret = Regret(flat, horizon, discount)
                 res = finite_horizon(flat, horizon, discount, keep_policy=False)
-                emit(args.out, base | {"backend": "vi", "mean": float(res.root_value), "se": None, "exact": True,
-                                       "states": flat.n_states, "wall_s": time.perf_counter() - t0,
-                                       "load": os.getloadavg()[0]})
+                if "vi" in backends:
+                    emit(args.out, base | {"backend": "vi", "mean": float(res.root_value), "se": None, "exact": True,
+                                           "states": flat.n_states, "wall_s": time.perf_counter() - t0,
+                                           "load": os.getloadavg()[0]})
             except LimitError as err:
+                regret = None
                 print(f"{name}: no VI ({err.message})", file=sys.stderr, flush=True)
         if "random" in backends:
             t1 = time.perf_counter()
@@ -154,11 +190,18 @@ def measure(args) -> None:
                 load0 = os.getloadavg()[0]
                 extra = {"episodes": args.hype_episodes} if b == "hype" and args.hype_episodes else {}
                 settings = settings_for(evaluation_backend(b), seed=args.seed, deadline=deadline, **extra)
-                ev = evaluate(model, b, args.rounds, settings, args.max_states, with_optimum=False)
+                losses = [0.0] * args.rounds
+
+                def on_step(ep, t, row, a):
+                    losses[ep] += discount ** t * regret.loss(row, a, horizon - t)
+
+                ev = evaluate(model, b, args.rounds, settings, args.max_states, with_optimum=False,
+                              on_step=None if regret is None else on_step)
                 data = ev.to_json()
                 label = f"hype-{args.hype_episodes}" if extra else b
                 emit(args.out, base | {"backend": label, "deadline": deadline, "mean": ev.mean, "se": ev.stderr,
                                        "rounds": args.rounds, "seed": args.seed, "returns": list(ev.returns),
+                                       **({"losses": losses} if regret is not None else {}),
                                        "time_s": data["decision_time_s"], "cpu_s": data["decision_cpu_s"],
                                        "decisions": data["decisions"], "wall_s": time.perf_counter() - t1,
                                        "load": (load0 + os.getloadavg()[0]) / 2})
@@ -182,6 +225,10 @@ def report(paths) -> str:
             x = np.array(returns)
             r = dict(r, returns=returns, rounds=x.size, mean=float(x.mean()),
                      se=float(x.std(ddof=1) / math.sqrt(x.size)), seed=f"{old.get('seed')},{r.get('seed')}")
+            if "losses" in old and "losses" in r:
+                r["losses"] = old["losses"] + r["losses"]
+            else:
+                r.pop("losses", None)
         by[r["instance"]][key] = r
     cols = sorted({(b, d) for inst in by.values() for (b, d) in inst if d is not None}, key=lambda k: (k[0], k[1]))
     head = ["instance", "VI V(s0)", "random"] + [f"{b} {d:g} s" for b, d in cols] + ["PROST 0.1 s", "PROST 1 s"]
@@ -217,6 +264,21 @@ def report(paths) -> str:
         for p in (prost or (None, None)):
             row.append("-" if p is None else cell(p[0], p[1]))
         lines.append("| " + " | ".join(row) + " |")
+    lossy = [(name, k, r) for name, got in by.items() for k, r in got.items() if r.get("losses")]
+    if lossy:
+        lines += ["", "expected score from the decisions' summed losses against VI's Q (V(s0) - mean loss, scored;"
+                  " ± its standard error):", "", "| instance | backend | deadline | episodes | mean loss |"
+                  " expected return | expected score |", "|---|---|---|---|---|---|---|"]
+        for name, (b, d), r in lossy:
+            vi, rnd = by[name].get(("vi", None)), by[name].get(("random", None))
+            if not vi or not rnd:
+                continue
+            x = np.array(r["losses"])
+            se = float(x.std(ddof=1) / math.sqrt(x.size)) if x.size > 1 else float("nan")
+            span = vi["mean"] - rnd["mean"]
+            expected = vi["mean"] - float(x.mean())
+            lines.append(f"| {name} | {b} | {d:g} s | {x.size} | {x.mean():.2f} ± {se:.2f} | {expected:.2f} |"
+                         f" {(expected - rnd['mean']) / span:.3f} ± {se / abs(span):.3f} |")
     lines += ["", "per-domain mean score (clipped):", "",
               "| domain | " + " | ".join(f"{b} {d:g} s" for b, d in cols) + " |", "|" + "---|" * (len(cols) + 1)]
     for domain in dict.fromkeys(k[0] for k in scores):
@@ -243,6 +305,8 @@ def main(argv=None) -> None:
                          " its rows are labelled hype-N")
     ap.add_argument("--max-states", type=int, default=1_000_000, help="VI's enumeration limit")
     ap.add_argument("--out", help="append the rows (JSON lines) here")
+    ap.add_argument("--no-regret", dest="regret", action="store_false",
+                    help="do not sum each decision's loss against VI's Q (done where the instance enumerates)")
     ap.add_argument("--report", nargs="+", metavar="JSONL", help="print the table of these rows and stop")
     args = ap.parse_args(argv)
     if args.report:
