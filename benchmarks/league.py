@@ -225,10 +225,9 @@ def report(paths) -> str:
             x = np.array(returns)
             r = dict(r, returns=returns, rounds=x.size, mean=float(x.mean()),
                      se=float(x.std(ddof=1) / math.sqrt(x.size)), seed=f"{old.get('seed')},{r.get('seed')}")
-            if "losses" in old and "losses" in r:
-                r["losses"] = old["losses"] + r["losses"]
-            else:
-                r.pop("losses", None)
+            losses = old.get("losses", []) + r.get("losses", [])  # the episodes that have them
+            if losses:
+                r["losses"] = losses
         by[r["instance"]][key] = r
     cols = sorted({(b, d) for inst in by.values() for (b, d) in inst if d is not None}, key=lambda k: (k[0], k[1]))
     head = ["instance", "VI V(s0)", "random"] + [f"{b} {d:g} s" for b, d in cols] + ["PROST 0.1 s", "PROST 1 s"]
