@@ -28,6 +28,42 @@ def _fail(err: SymbioError):
     sys.exit(err.exit_code)
 
 
+RECURSION_LIMIT = 20_000
+"""Python frames the compiler may nest: the readers bound a term's depth (2,000 levels,
+:data:`symbio.compiler.ddc.prolog.reader.MAX_DEPTH`) and the recursive walks over
+it take a few frames a level; Python's default of 1,000 is not enough for them."""
+_STACK_BYTES = 96 << 20  # the main thread's C stack for those frames (the kernel keeps 128 MiB free for it)
+
+
+def _deepen_stack() -> None:
+    """Raise the recursion limit (and the main thread's stack rlimit so that the frames fit)."""
+    if sys.getrecursionlimit() >= RECURSION_LIMIT:
+        return
+    try:
+        import resource
+
+        soft, hard = resource.getrlimit(resource.RLIMIT_STACK)
+        if soft != resource.RLIM_INFINITY and soft < _STACK_BYTES:
+            want = _STACK_BYTES if hard == resource.RLIM_INFINITY else min(hard, _STACK_BYTES)
+            resource.setrlimit(resource.RLIMIT_STACK, (want, hard))
+            soft = want
+        frames = RECURSION_LIMIT if soft == resource.RLIM_INFINITY else min(RECURSION_LIMIT, soft // 4096)
+    except (ImportError, OSError, ValueError):
+        frames = 5_000
+    if frames > sys.getrecursionlimit():
+        sys.setrecursionlimit(frames)
+
+
+def _too_deep(exc: RecursionError, kwargs) -> SymbioError:
+    """A recursion past :data:`RECURSION_LIMIT` the readers' depth bounds did not catch: at the model file."""
+    from .errors import LimitError, Location
+
+    model = kwargs.get("model")
+    return LimitError(f"the input nests too deeply for symbio to process (more than {sys.getrecursionlimit():,} "
+                      f"levels of recursion: {exc}); flatten its deepest term or expression",
+                      Location(model) if isinstance(model, str) and model else None)
+
+
 def handles_errors(fn):
     """Turn a SymbioError into its message and exit code; no traceback.
 
@@ -42,9 +78,14 @@ def handles_errors(fn):
         try:
             try:
                 interrupts.unguard()
+                _deepen_stack()
                 return fn(*args, **kwargs)
             except SymbioError as err:
                 _fail(err)
+            except RecursionError as exc:
+                if os.environ.get("SYMBIO_DEBUG"):
+                    raise
+                _fail(_too_deep(exc, kwargs))
             except (click.exceptions.Exit, click.ClickException, SystemExit):
                 raise
             except Exception as exc:  # a bug in symbio, not the user's mistake

@@ -12,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping
 
-from ..errors import UsageError
+from ..errors import Location, ModelError, SymbioError, UsageError
 from ..options import build, specs
 from ..options import validate as validate_options
 from .ddc.options import DdcOptions
@@ -63,5 +63,28 @@ def compile_file(path: str, instance: str | None = None, options=None) -> Compil
     compiled = front_end.compile(path, instance, front_end_options(front_end, options))
     timings = dict(compiled.timings)
     with phase(timings, "validate"):
-        validate_model(compiled.model)
+        if compiled.language == "ir":
+            _validate_ir_file(compiled.model, path)
+        else:
+            validate_model(compiled.model)
     return dataclasses.replace(compiled, timings=timings)
+
+
+def _validate_ir_file(model, path: str) -> None:
+    """Validate a model read from an IR file: what it gets wrong is that file's mistake, located there.
+
+    An error the checks raise without a place is at ``path``; a node of the
+    wrong type (an object where an expression is, a number where an atom's
+    name is) trips the checks written for models the compiler built, and is
+    a malformed IR file at ``path`` too.
+    """
+    try:
+        validate_model(model)
+    except SymbioError as err:
+        if err.location is not None:
+            raise
+        raise type(err)(err.message, Location(path), err.notes) from None
+    except (TypeError, KeyError, IndexError, AttributeError, ValueError, OverflowError) as exc:
+        raise ModelError(f"malformed IR file: {type(exc).__name__}: {exc}", Location(path)) from None
+    except RecursionError:
+        raise ModelError("an expression of the IR file nests too deeply to check", Location(path)) from None

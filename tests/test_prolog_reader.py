@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 
 from symbio.compiler.ddc.prolog.lexer import tokenize
 from symbio.compiler.ddc.prolog.operators import OperatorTable
-from symbio.compiler.ddc.prolog.reader import ReadClause, TermReader, read_term, read_terms
+from symbio.compiler.ddc.prolog.reader import MAX_DEPTH, ReadClause, TermReader, read_term, read_terms
 from symbio.compiler.ddc.prolog.terms import Atom, Number, String, Struct, Term, Var, conjuncts, make_list
 from symbio.errors import Location, ParseError
 
@@ -289,14 +289,17 @@ def test_read_term_optional_period_and_location_offsets():
 
 
 def test_long_conjunctions_do_not_recurse():
-    body = ", ".join(f"g{i}" for i in range(20000))
+    body = ", ".join(f"g{i}" for i in range(MAX_DEPTH - 1))
     term = one(f"p :- {body}.")
-    assert len(conjuncts(term.args[1])) == 20000
+    assert len(conjuncts(term.args[1])) == MAX_DEPTH - 1
+    # past the bound (the compiler's walks over a term recurse): a parse error in the body, not a crash later
+    err = error_of("p :- " + ", ".join(f"g{i}" for i in range(20000)) + ".")
+    assert err.location.line == 1 and err.location.col > 5 and "nested too deeply" in err.message
 
 
 def test_deep_nesting_is_a_parse_error_not_a_crash():
     err = error_of("x(" + "f(" * 5000 + "a" + ")" * 5000 + ").")
-    assert err.location == Location("t.pl", 1, 1) and "nested too deeply" in err.message
+    assert err.location.file == "t.pl" and err.location.line == 1 and "nested too deeply" in err.message
 
 
 def test_tokens_know_layout_before_them():

@@ -30,6 +30,7 @@ from .prolog.operators import OperatorTable
 from .prolog.reader import read_source, read_term
 from .prolog.terms import NOWHERE, Atom, Number, String, Struct, Term, Var, list_items, to_text
 from ..ir.values import MAX_INT_DIGITS, allow_int_digits
+from ..ir.json_form import MAX_JSON_DEPTH, too_deep_at
 
 FORMATS = ("list", "lines", "json")
 
@@ -231,6 +232,10 @@ def _read_json(text: str, file: str, ops: OperatorTable) -> list[Observation]:
         except _BadNumber as exc:
             raise fail(f"invalid JSON: {exc}", pos) from None
 
+    deep = too_deep_at(text)
+    if deep is not None:
+        raise fail(f"JSON nested too deeply: more than {MAX_JSON_DEPTH:,} levels; symbio reads up to {MAX_JSON_DEPTH:,}",
+                   deep)
     pos = skip(0)
     if not text.startswith("{", pos):
         raise fail("a JSON observation file must hold one object", pos)

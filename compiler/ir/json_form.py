@@ -11,6 +11,8 @@ undefined initial value is ``null``.
 from __future__ import annotations
 
 import json
+import re
+import sys
 
 from ...errors import Location, ModelError
 from .expr import (
@@ -109,7 +111,7 @@ def expr_from_json(d) -> Expr:
             return Call(d[1], tuple(expr_from_json(a) for a in d[2]))
         if tag == "ite":
             return Ite(expr_from_json(d[1]), expr_from_json(d[2]), expr_from_json(d[3]))
-    except (IndexError, KeyError, TypeError, ValueError) as exc:
+    except (IndexError, KeyError, TypeError, ValueError, OverflowError) as exc:
         raise ModelError(f"malformed expression {json.dumps(d)[:80]}: {exc}") from None
     raise ModelError(f"unknown expression tag {tag!r}")
 
@@ -277,7 +279,7 @@ def from_json(d: dict, source: str = "<json>") -> Model:
         )
     except ModelError:
         raise
-    except (KeyError, TypeError, ValueError) as exc:
+    except (KeyError, TypeError, ValueError, IndexError, AttributeError, OverflowError) as exc:
         raise ModelError(f"malformed IR file: {type(exc).__name__}: {exc}", Location(source)) from None
 
 
@@ -303,11 +305,69 @@ def dumps(model: Model) -> str:
     return "{\n" + ",\n".join(parts) + "\n}\n"
 
 
-def loads(text: str, source: str = "<json>") -> Model:
-    try:
-        d = json.loads(text)
-    except json.JSONDecodeError as exc:
-        from ...errors import ParseError
+MAX_JSON_DEPTH = 1000
+"""How deep arrays and objects may nest in a JSON file symbio reads (IR, observations).
 
+Python's decoder recurses once a level, and so do the walks over the
+expressions it gives; a bound checked before decoding makes a document nested
+100,000 deep a parse error at the bracket that goes too deep."""
+
+_JSON_TOKEN = re.compile(r'"(?:[^"\\]|\\.)*"?|[\[\]{}]')
+
+
+def too_deep_at(text: str, start: int = 0, limit: int = MAX_JSON_DEPTH) -> int | None:
+    """The offset of the first bracket of ``text`` (from ``start``) nested deeper than ``limit``, or ``None``.
+
+    Strings are skipped (a bracket in a string does not count); the text need
+    not be valid JSON (the decoder reports what else is wrong).
+    """
+    if text.count("[", start) + text.count("{", start) <= limit:
+        return None
+    depth = 0
+    for m in _JSON_TOKEN.finditer(text, start):
+        c = m.group()
+        if c == "[" or c == "{":
+            depth += 1
+            if depth > limit:
+                return m.start()
+        elif c == "]" or c == "}":
+            depth -= 1
+    return None
+
+
+def line_col(text: str, pos: int) -> tuple[int, int]:
+    """1-based line and column of offset ``pos`` in ``text``."""
+    line = text.count("\n", 0, pos) + 1
+    return line, pos - (text.rfind("\n", 0, pos) + 1) + 1
+
+
+def loads(text: str, source: str = "<json>") -> Model:
+    from ...errors import ParseError
+
+    deep = too_deep_at(text)
+    if deep is not None:
+        raise ParseError(f"JSON nested too deeply: more than {MAX_JSON_DEPTH:,} levels; symbio reads up to "
+                         f"{MAX_JSON_DEPTH:,}", Location(source, *line_col(text, deep)))
+    try:
+        d = json.loads(text, parse_constant=_constant)
+    except json.JSONDecodeError as exc:
         raise ParseError(exc.msg, Location(source, exc.lineno, exc.colno)) from None
-    return from_json(d, source)
+    except ValueError as exc:  # an integer of more than 4,300 digits: int's own limit
+        big = re.search(r"\d{%d,}" % (sys.get_int_max_str_digits() + 1), text) if hasattr(sys, "get_int_max_str_digits") else None
+        where = Location(source, *line_col(text, big.start())) if big else Location(source)
+        raise ParseError(f"a number too large to read ({exc})", where) from None
+    except RecursionError:
+        raise ParseError("JSON nested too deeply to read", Location(source)) from None
+    try:
+        return from_json(d, source)
+    except ModelError as err:
+        if err.location is None:
+            raise ModelError(err.message, Location(source), err.notes) from None
+        raise
+    except RecursionError:
+        raise ModelError("an expression nested too deeply to read", Location(source)) from None
+
+
+def _constant(name: str):
+    """``NaN``, ``Infinity``, ``-Infinity`` (Python's extension): read as floats, as before; validation decides."""
+    return float(name)

@@ -55,6 +55,31 @@ class ReadClause:
     text: str = field(default="", compare=False, repr=False)
 
 
+MAX_DEPTH = 2000
+"""How deep a term read from a file may nest (list elements and chained operators count).
+
+The compiler walks terms recursively (unification, renaming, printing, the
+ASP translation); a bound here, checked once per clause, turns a 100,000-long
+body into a parse error at the clause rather than Python's recursion limit
+somewhere later. The CLI raises the interpreter's recursion limit well above
+what this depth needs (:mod:`symbio.cli`)."""
+
+
+def too_deep(term: Term, limit: int = MAX_DEPTH) -> Term | None:
+    """The first compound found deeper than ``limit`` in ``term`` (iteratively), or ``None``."""
+    stack = [(term, 1)]
+    pop, push = stack.pop, stack.append
+    while stack:
+        t, d = pop()
+        if type(t) is Struct:
+            if d > limit:
+                return t
+            for a in t.args:
+                if type(a) is Struct:
+                    push((a, d + 1))
+    return None
+
+
 _CLOSERS = frozenset(")]},|")
 _TERM_STARTERS = frozenset("([{")
 _MAX_PRIORITY = 1200
@@ -163,9 +188,17 @@ class _Parser:
     def _top(self, first: tuple) -> Term:
         self._var_counts = {}
         try:
-            return self.parse(_MAX_PRIORITY)
+            term = self.parse(_MAX_PRIORITY)
         except RecursionError:
-            raise self._error("term nested too deeply to read", first) from None
+            raise self._error(f"term nested too deeply to read (symbio reads up to {MAX_DEPTH:,} levels)",
+                              first) from None
+        deep = too_deep(term)
+        if deep is not None:
+            raise ParseError(f"term nested too deeply: more than {MAX_DEPTH:,} levels (a chain of more than "
+                             f"{MAX_DEPTH:,} operators or goals, or a list of more than {MAX_DEPTH:,} "
+                             f"elements); symbio reads up to {MAX_DEPTH:,}",
+                             deep.loc if deep.loc.line else self._loc(first))
+        return term
 
     # -- terms --------------------------------------------------------------
 
