@@ -511,11 +511,57 @@ def solve_cmd(model, instance, copts, declared, max_states, verbose, backend, ho
     compiled = compile_file(model, instance, copts)
     _notes(compiled, verbose)
     problem = Problem(compiled.model, max_states)
-    decision = solve(chosen, problem, settings)
+    with _horizon_errors(compiled, model, instance, horizon):
+        decision = solve(chosen, problem, settings)
     if as_json:
         _emit_json(decision.to_json())
         return
     _print_decision(decision)
+
+
+class _horizon_errors:  # noqa: N801 - used as a function: `with _horizon_errors(...):`
+    """A limit on the horizon when the model set it (no --horizon): at the place that set it.
+
+    The RDDL instance's ``horizon = N;`` line, the DDC clause that set ``UsedD``
+    (the front end's note), else the model file (an IR file's ``horizon``).
+    """
+
+    def __init__(self, compiled, model: str, instance: str | None, flag):
+        self.compiled, self.model, self.instance, self.flag = compiled, model, instance, flag
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, err, tb):
+        from .errors import LimitError
+
+        if (self.flag is None and isinstance(err, LimitError) and err.location is None
+                and err.message.startswith("a horizon of")):
+            raise LimitError(err.message.replace("give a smaller --horizon", "give a smaller --horizon or "
+                                                 "lower the model's horizon"), self._where(), err.notes) from None
+        return False
+
+    def _where(self):
+        import re
+
+        from .errors import Location
+
+        for note in self.compiled.notes:
+            m = re.match(r"(.+):(\d+):(\d+): horizon \d+ from ", note)
+            if m:
+                return Location(m.group(1), int(m.group(2)), int(m.group(3)))
+        if self.instance is not None and self.compiled.language == "rddl":
+            try:
+                with open(self.instance, encoding="utf-8", errors="replace") as fh:
+                    text = fh.read(1 << 24)
+            except OSError:
+                return Location(self.instance)
+            m = re.search(r"(?<![\w-])horizon\s*=", text)
+            if m is None:
+                return Location(self.instance)
+            line = text.count("\n", 0, m.start()) + 1
+            return Location(self.instance, line, m.start() - (text.rfind("\n", 0, m.start()) + 1) + 1)
+        return Location(self.model)
 
 
 def _print_decision(decision):
@@ -571,7 +617,8 @@ def compare_cmd(model, instance, copts, declared, max_states, verbose, horizon, 
     compiled = compile_file(model, instance, copts)
     _notes(compiled, verbose)
     problem = Problem(compiled.model, max_states)
-    result = compare(problem, settings, seeds)
+    with _horizon_errors(compiled, model, instance, horizon):
+        result = compare(problem, settings, seeds)
     if as_json:
         _emit_json(result.to_json())
         return
@@ -624,12 +671,14 @@ def simulate_cmd(model, instance, copts, declared, max_states, verbose, policy, 
     compiled = compile_file(model, instance, copts)
     _notes(compiled, verbose)
     m = compiled.model
+    given_horizon = horizon
     horizon, discount = resolve_horizon_discount(m, SolveSettings(horizon=horizon, discount=discount))
     if horizon is None:
         raise UsageError("simulating needs a finite horizon: give --horizon H")
     simulator = Simulator(m)
     if policy == "vi":
-        chosen = vi_policy(Problem(m, max_states), horizon, discount)
+        with _horizon_errors(compiled, model, instance, given_horizon):
+            chosen = vi_policy(Problem(m, max_states), horizon, discount)
     else:
         chosen = RandomPolicy(simulator.sampler)
     result = simulator.run(chosen, episodes, horizon, discount, np.random.default_rng(seed))

@@ -121,3 +121,45 @@ def test_ir_model_errors_name_the_file(runner, tmp_path, edit, message):
     res = runner.invoke(cli, ["solve", str(path), "--json"])
     assert res.exit_code == 5, res.output
     assert res.output.startswith(f"{path}: model error: ") and message in res.output
+
+
+FUZZ = os.path.join(REPO, "tests", "data", "fuzz")
+RDDL = os.path.join(REPO, "domains", "rddl")
+
+
+def test_an_rddl_domain_without_reward_is_located(runner):
+    """Was: KeyError 'reward' from pyRDDLGym's parser, exit 1 (fuzz case 17)."""
+    domain = os.path.join(FUZZ, "17-internal-rddl-no-reward", "mission.rddl")
+    res = runner.invoke(cli, ["solve", domain, os.path.join(RDDL, "scenarios", "mission_kitchen_1.rddl"), "--json"])
+    assert res.exit_code == 3, res.output
+    assert res.output.startswith(f"{domain}:") and "the domain has no reward section" in res.output
+
+
+def test_a_term_where_a_truth_value_is_needed_is_at_its_cpf(runner):
+    """Was: found while enumerating, with no place (fuzz case 34): now when the checks compile the cpf."""
+    domain = os.path.join(FUZZ, "34-unlocated-rddl-truth-value", "wandering.rddl")
+    res = runner.invoke(cli, ["solve", domain, os.path.join(RDDL, "scenarios", "wandering_2.rddl"), "--json"])
+    assert res.exit_code == 5, res.output
+    assert res.output.startswith(f"{domain}:106:9: model error: a term is used where a truth value is needed")
+
+
+def test_a_horizon_limit_names_the_line_that_set_the_horizon(runner, tmp_path):
+    """Was: `limit exceeded: a horizon of ...` with no place unless --horizon set it (fuzz cases 35, 38)."""
+    instance = os.path.join(FUZZ, "35-unlocated-rddl-horizon-limit", "wandering_2.rddl")
+    res = runner.invoke(cli, ["solve", os.path.join(RDDL, "wandering.rddl"), instance, "--json"])
+    assert res.exit_code == 7, res.output
+    assert res.output.startswith(f"{instance}:15:5: limit exceeded: a horizon of 1000000000 steps"), res.output
+    # given by the flag, the flag is named and no file
+    res = runner.invoke(cli, ["solve", os.path.join(RDDL, "wandering.rddl"),
+                              os.path.join(RDDL, "scenarios", "wandering_2.rddl"), "--horizon", "1000000000"])
+    assert res.exit_code == 7 and res.output.startswith("limit exceeded: a horizon of 1000000000"), res.output
+
+    for name in ("mission_world.pl",):
+        (tmp_path / name).write_text(open(os.path.join(DDC, name), encoding="utf-8").read())
+    hype = tmp_path / "mission_hype.pl"
+    hype.write_text(open(os.path.join(FUZZ, "38-unlocated-ddc-horizon-limit", "mission_hype.pl"),
+                         encoding="utf-8").read())
+    res = runner.invoke(cli, ["solve", str(hype), "--observations",
+                              os.path.join(DDC, "scenarios", "mission_kitchen_2.txt"), "--json"])
+    assert res.exit_code == 7, res.output
+    assert res.output.startswith(f"{hype}:133:1: limit exceeded: a horizon of 9223372036854775808 steps")

@@ -227,6 +227,8 @@ class Compiler:
         fn, kind = self.compile(e)
         if kind == BOOL:
             return fn
+        if kind != NUM:  # a type error, whatever the values: found when compiled (the checks locate it)
+            _as_bool(None, kind)
         return lambda b: _as_bool(fn(b), kind)
 
     def num_fn(self, e: Expr):

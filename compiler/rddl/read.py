@@ -240,6 +240,15 @@ def _check_numbers(path: str, text: str) -> None:
             raise ParseError(f"a number of {len(digits)} digits, beyond the float range RDDL computes in", where)
 
 
+def _missing_section(missing: KeyError, path: str, text: str) -> Exception:
+    """A parser's KeyError for a section its domain class takes as given: an error at ``domain``."""
+    section = missing.args[0] if missing.args else None
+    if section not in ("pvariables", "cpfs", "reward", "types", "cdfs", "requirements"):
+        return missing
+    where = _SourceIndex(path, text).keyword("domain") or Location(path)
+    return ParseError(f"the domain has no {section} section", where)
+
+
 def parse_file(path: str, text: str) -> tuple[dict, str]:
     """The parse tree's blocks of one file and the name of the parser that read it."""
     _check_numbers(path, text)
@@ -250,15 +259,16 @@ def parse_file(path: str, text: str) -> tuple[dict, str]:
     except RecursionError:
         raise ParseError("the text nests too deeply to parse", Location(path)) from None
     except KeyError as missing:   # pyrddl's Domain() takes these sections as given
-        if missing.args[0] not in ("pvariables", "cpfs", "reward"):
-            raise
-        where = _SourceIndex(path, text).keyword("domain") or Location(path)
-        raise ParseError(f"the domain has no {missing.args[0]} section", where) from None
+        raise _missing_section(missing, path, text) from None
     if gym_parser_available():
         try:
             return gym_parser().parse_blocks(text), "pyRDDLGym"
         except _SyntaxFailure as second:
             raise ParseError(second.message, _location(path, text, second)) from None
+        except RecursionError:
+            raise ParseError("the text nests too deeply to parse", Location(path)) from None
+        except KeyError as missing:   # so does pyRDDLGym's (core/parser/domain.py)
+            raise _missing_section(missing, path, text) from None
     constructs = _newer_constructs(text)
     message = pyrddl_failure.message
     notes = ()
