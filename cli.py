@@ -64,6 +64,32 @@ def _too_deep(exc: RecursionError, kwargs) -> SymbioError:
                       Location(model) if isinstance(model, str) and model else None)
 
 
+def _settle_budget() -> None:
+    """The command ends on an error: a budget's watchdog must not end the process too."""
+    from . import guards
+
+    budget = guards.active()
+    if budget is not None:
+        budget.acknowledge()
+
+
+def _out_of_memory(exc: MemoryError, kwargs) -> SymbioError:
+    """An allocation failed before the memory budget's watchdog saw it coming (one large array): exit 7."""
+    from . import guards
+    from .errors import LimitError, Location
+    from .memory import available_bytes, format_bytes
+
+    phase, function = guards.phase_of_traceback(exc.__traceback__)
+    model = kwargs.get("model")
+    free = available_bytes()
+    room = f" ({format_bytes(free)} still free)" if free is not None else ""
+    detail = str(exc).replace("Unable to allocate", "it asked for").replace("bad_alloc", "an allocation")
+    return LimitError(f"{phase[0].upper() + phase[1:]} ran out of memory{room}"
+                      + (f": {detail}" if detail and detail != "std::bad_alloc" else ""),
+                      Location(model) if isinstance(model, str) and model else None,
+                      (f"it was growing in {function}",) if function else ())
+
+
 def handles_errors(fn):
     """Turn a SymbioError into its message and exit code; no traceback.
 
@@ -81,7 +107,13 @@ def handles_errors(fn):
                 _deepen_stack()
                 return fn(*args, **kwargs)
             except SymbioError as err:
+                _settle_budget()
                 _fail(err)
+            except MemoryError as exc:
+                if os.environ.get("SYMBIO_DEBUG"):
+                    raise
+                _settle_budget()
+                _fail(_out_of_memory(exc, kwargs))
             except RecursionError as exc:
                 if os.environ.get("SYMBIO_DEBUG"):
                     raise
@@ -117,10 +149,34 @@ def bounded(fn):
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
-        with interrupts.bounded():
+        with interrupts.bounded(), _budget(kwargs):
             return fn(*args, **kwargs)
 
     return wrapper
+
+
+_BUDGET: dict = {}  # --max-memory and --max-seconds of the command being run (compile_options sets it)
+
+
+def _budget(kwargs):
+    """The command's memory and time budget (:mod:`symbio.guards`), from --max-memory and --max-seconds."""
+    from . import guards
+    from .errors import Location
+
+    given = _BUDGET.pop("max_memory", None)
+    seconds = _BUDGET.pop("max_seconds", None)
+    if given is None:
+        limit = guards.default_max_memory()
+    else:
+        try:
+            limit = guards.parse_size(given)
+        except ValueError:
+            raise UsageError(f"--max-memory must be a size such as 2G, 800M or 1.5GiB (got {given!r})") from None
+    if seconds is not None and not seconds > 0:
+        raise UsageError(f"--max-seconds must be more than 0 (got {seconds:g})")
+    model = kwargs.get("model")
+    flag = "--max-memory" if given is not None else "the default --max-memory"
+    return guards.watch(limit, seconds, Location(model) if isinstance(model, str) and model else None, flag)
 
 
 def _emit_json(data) -> None:
@@ -307,6 +363,11 @@ _COMMON_COMPILE = [
     click.option("--max-states", type=int, default=None,
                  help="Stop enumerating beyond this many states (exit 7); default 2,000,000."),
     click.option("-v", "--verbose", is_flag=True, help="List what the compiler skipped or grounded in Python."),
+    click.option("--max-memory", type=str, default=None, metavar="SIZE",
+                 help="Stop (exit 7) when the process holds more memory than SIZE (2G, 800M); "
+                      "default: the smaller of 4 GiB and 60 % of the memory free at the start."),
+    click.option("--max-seconds", type=float, default=None, metavar="S",
+                 help="Stop (exit 7) after S seconds of compiling and solving; default: no limit."),
 ]
 
 
@@ -339,7 +400,8 @@ def compile_options(fn):
     """Add the common compile options; the command gets the front ends' as ``copts`` (a mapping)."""
 
     @functools.wraps(fn)
-    def wrapper(*args, declared, **kwargs):
+    def wrapper(*args, declared, max_memory=None, max_seconds=None, **kwargs):
+        _BUDGET.update(max_memory=max_memory, max_seconds=max_seconds)
         return fn(*args, copts=declared.compile_options(), declared=declared, **kwargs)
 
     for opt in reversed(_COMMON_COMPILE):

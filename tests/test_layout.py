@@ -128,7 +128,7 @@ def test_nothing_imports_the_cli():
 
 
 # underscore names that are documented public API of the standard library
-DOCUMENTED = {"os._exit", "_thread", "sys._getframe"}
+DOCUMENTED = {"os._exit", "_thread", "sys._getframe", "sys._current_frames"}  # documented APIs with a leading _
 
 
 def test_no_module_imports_a_private_name_of_another():

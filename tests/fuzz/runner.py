@@ -108,6 +108,23 @@ def materialize(case: mutants.Case, ctx: mutants.Context, case_dir: str) -> list
     return [ctx.expand(a, input=path, dir=case_dir) for a in case.argv]
 
 
+BUDGETED = ("compile", "solve", "compare", "simulate")
+BUDGET_MARGIN = 6.0  # seconds between symbio's own --max-seconds and the runner's kill (start-up, unwinding)
+
+
+def with_budget(argv: list[str], timeout: float) -> list[str]:
+    """``argv`` with ``--max-seconds`` a few seconds inside the run's time limit (unless the case sets it).
+
+    As the runner caps the address space, it gives every run a time budget:
+    a run that the budget should stop and does not (a guard that never
+    fires) is then the ``timeout`` failure, one the budget stops is a
+    ``located`` limit error (exit 7) naming the model and the phase.
+    """
+    if not argv or argv[0] not in BUDGETED or "--max-seconds" in argv or "--help" in argv:
+        return argv
+    return argv + ["--max-seconds", f"{max(1.0, timeout - BUDGET_MARGIN):g}"]
+
+
 def _limits(mem_cap: int):
     def apply():  # in the child, before exec
         resource.setrlimit(resource.RLIMIT_AS, (mem_cap, mem_cap))
@@ -126,7 +143,7 @@ def run_case(case: mutants.Case, ctx: mutants.Context, root: str, timeout: float
     case_dir = os.path.join(root, case.id)
     if os.path.exists(case_dir):
         shutil.rmtree(case_dir)
-    argv = materialize(case, ctx, case_dir)
+    argv = with_budget(materialize(case, ctx, case_dir), timeout)
     env = {k: v for k, v in os.environ.items() if k != "SYMBIO_DEBUG"}
     start = time.monotonic()
     proc = subprocess.Popen(symbio_command() + argv, cwd=case_dir, stdin=subprocess.DEVNULL,
