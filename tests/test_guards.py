@@ -116,3 +116,25 @@ def test_under_an_address_space_cap_the_ippc_instance_stops_with_exit_7_not_memo
     assert proc.stderr.startswith(f"{domain}: limit exceeded: "), proc.stderr[:500]
     assert "MemoryError" not in proc.stderr and "Unable to allocate" not in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize("exc, code, words", [
+    (MemoryError("Unable to allocate 572. MiB for an array with shape (2498496, 30) and data type int64"), 7,
+     "ran out of memory"),
+    (MemoryError("std::bad_alloc"), 7, "ran out of memory"),
+    (RecursionError("maximum recursion depth exceeded"), 7, "nests too deeply for symbio to process"),
+])
+def test_an_allocation_or_recursion_past_the_guards_is_a_limit_at_the_model(runner, monkeypatch, exc, code, words):
+    """What no bound caught first is still exit 7 at the model file, not `internal error ... a bug in symbio`."""
+    import symbio.compiler as compiler
+
+    def fails(*args, **kwargs):
+        raise exc
+
+    monkeypatch.setattr(compiler, "compile_file", fails)
+    model = os.path.join(DDC, "mission.pl")
+    res = runner.invoke(cli, ["solve", model, "--json"])
+    assert res.exit_code == code, res.output
+    assert res.output.startswith(f"{model}: limit exceeded: ") and words in res.output, res.output
+    assert "internal error" not in res.output and "MemoryError" not in res.output
+    assert "Unable to allocate" not in res.output and "bad_alloc" not in res.output
