@@ -37,7 +37,7 @@ import time
 from .errors import LimitError, Location
 from .memory import available_bytes, format_bytes
 
-PERIOD = 0.05       # seconds between samples
+PERIOD = 0.25       # seconds between samples (each wake takes the GIL: rarely, or a loaded machine feels it)
 GRACE = 0.5         # seconds the main thread has to unwind after the error is raised in it (as for Ctrl-C)
 DEFAULT_CAP = 4 << 30
 DEFAULT_SHARE = 0.6
