@@ -35,8 +35,6 @@ def _report(failures: list[runner.Result]) -> str:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="the open failures of tests/data/fuzz (recursion, big numbers, hangs) are not"
-                   " all fixed yet; a failure here is reported, not fatal, until they are")
 def test_a_seeded_sample_of_mutants_ends_ok_or_located(fuzz_ctx, tmp_path):
     results = runner.run_all(mutants.corpus(fuzz_ctx, SEED, SAMPLE), fuzz_ctx, str(tmp_path),
                              workers=2, timeout=runner.CI_TIMEOUT, mem_cap=runner.MEMORY_CAP)
