@@ -318,7 +318,7 @@ def main(argv=None) -> int:
     os.makedirs(out, exist_ok=True)
     timeout = args.timeout or (LONG_TIMEOUT if args.long else CI_TIMEOUT)
     n = args.cases if args.cases is not None else (2000 if args.long else 96)
-    hostile = args.hostile or ("yes" if args.long else "no")
+    hostile_mode = args.hostile or ("yes" if args.long else "no")
     ctx = prepare(out)
     kinds = set(args.kinds.split(",")) if args.kinds else None
 
@@ -329,9 +329,9 @@ def main(argv=None) -> int:
         if args.baseline:
             yield from mutants.baseline_cases(ctx)
             return
-        if hostile != "no":
+        if hostile_mode != "no":
             yield from (c for c in hostile.hostile_cases(ctx) if not kinds or c.kind in kinds)
-        if hostile != "only":
+        if hostile_mode != "only":
             pool = [b for b in mutants.bases(ctx) if not kinds or b.kind in kinds]
             for i in range(args.start, args.start + n):
                 yield mutants.case(ctx, args.seed, i, pool)

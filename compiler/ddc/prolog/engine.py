@@ -32,6 +32,10 @@ CONTROL = frozenset((
 ))
 
 MAX_DEPTH = 2000
+
+
+class _TooDeep(GroundingError):
+    """The solver's depth bound, at the innermost goal; :meth:`Engine.solve` reports it at the goal asked."""
 MAX_SOLUTIONS = 1_000_000
 
 
@@ -182,6 +186,11 @@ class Engine:
             raise GroundingError(
                 f"recursion too deep while solving {_short(goal)} (left recursion?)", location(goal)
             ) from None
+        except _TooDeep as exc:  # the engine's own bound: named at the goal that started it, as above
+            raise GroundingError(
+                f"recursion too deep while solving {_short(goal)} (left recursion?)", location(goal),
+                (f"deeper than {MAX_DEPTH} levels at {exc.location}: {exc.message}",),
+            ) from None
         except GroundingError as exc:
             if exc.location is not None and exc.location.line:
                 raise
@@ -200,7 +209,7 @@ class Engine:
 
     def _solve(self, goal: Term, env: Env, depth: int, cut_token) -> Iterator[None]:
         if depth > MAX_DEPTH:
-            raise GroundingError(f"recursion deeper than {MAX_DEPTH} solving {_short(goal)}", location(goal))
+            raise _TooDeep(f"recursion deeper than {MAX_DEPTH} solving {_short(goal)}", location(goal))
         goal = env.deref(goal)
         if isinstance(goal, Var):
             raise GroundingError(f"unbound goal {goal.name}", goal.loc)
