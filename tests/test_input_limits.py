@@ -90,11 +90,17 @@ def test_big_numbers_in_ir_json_are_located(runner, tmp_path):
     """Was: ValueError (4,300 digits) and OverflowError (1e309 as an index), exit 1 (fuzz cases 14, 15)."""
     text = ir_json.dumps(corridor())
     big = tmp_path / "big.json"
-    big.write_text(text.replace('"horizon": 3', '"horizon": ' + "9" * 5000, 1))
+    big.write_text(text.replace('"horizon": 3', '"horizon": ' + "9" * 20_000, 1))
     res = runner.invoke(cli, ["solve", str(big), "--json"])
     assert res.exit_code == 3, res.output[:500]
     line = text[:text.index('"horizon"')].count("\n") + 1
-    assert res.output.startswith(f"{big}:{line}:12: parse error: a number too large"), res.output[:500]
+    assert res.output.startswith(f"{big}:{line}:12: parse error: a number too large to read: an integer of "
+                                 "20000 digits (symbio reads up to 10,000)"), res.output[:500]
+    # 5,000 digits read (as DDC reads them, past Python's 4,300, whatever a earlier read set it to);
+    # as a horizon that is an error at the file
+    big.write_text(text.replace('"horizon": 3', '"horizon": ' + "9" * 5_000, 1))
+    res = runner.invoke(cli, ["solve", str(big), "--json"])
+    assert res.exit_code == 5 and res.output.startswith(f"{big}: model error: "), res.output[:300]
 
     inf = tmp_path / "inf.json"
     inf.write_text(text.replace('["ref","cur",0]', '["ref","cur",1e309]', 1))

@@ -349,6 +349,11 @@ INTENDED_FILES = {
         "an argument is read at priority 999 (ISO), so f(:- a) is an error; SWI accepts it",
     os.path.join("tests", "data", "reader", "errors", "priority_clash_argument.pl"):
         "an argument is read at priority 999 (ISO), so foo(a :- b) is an error; SWI accepts it",
+    **{os.path.join("tests", "data", "fuzz", case): "a term nested past 2,000 levels (reader.MAX_DEPTH) is an "
+       "error at its place: the compiler's walks over terms recurse; SWI reads it"
+       for case in ("02-recursion-ddc-frontend-is-static/wandering.pl",
+                    "05-recursion-ddc-terms-to-text/mission_clumsy.pl",
+                    "06-recursion-ddc-rules-literal/mission_world.pl")},
 }
 
 

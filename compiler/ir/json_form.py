@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import re
-import sys
 
 from ...errors import Location, ModelError
 from .expr import (
@@ -48,7 +47,7 @@ from .model import (
     Variable,
     VarType,
 )
-from .values import value_from_json, value_to_json
+from .values import MAX_INT_DIGITS, allow_int_digits, value_from_json, value_to_json
 
 FORMAT = "symbio-ir"
 VERSION = 1
@@ -349,13 +348,13 @@ def loads(text: str, source: str = "<json>") -> Model:
         raise ParseError(f"JSON nested too deeply: more than {MAX_JSON_DEPTH:,} levels; symbio reads up to "
                          f"{MAX_JSON_DEPTH:,}", Location(source, *line_col(text, deep)))
     try:
-        d = json.loads(text, parse_constant=_constant)
+        d = json.loads(text, parse_constant=_constant, parse_int=_int)
     except json.JSONDecodeError as exc:
         raise ParseError(exc.msg, Location(source, exc.lineno, exc.colno)) from None
-    except ValueError as exc:  # an integer of more than 4,300 digits: int's own limit
-        big = re.search(r"\d{%d,}" % (sys.get_int_max_str_digits() + 1), text) if hasattr(sys, "get_int_max_str_digits") else None
+    except _BigInt as exc:  # more digits than symbio reads anywhere (MAX_INT_DIGITS)
+        big = re.search(r"\d{%d,}" % (MAX_INT_DIGITS + 1), text)
         where = Location(source, *line_col(text, big.start())) if big else Location(source)
-        raise ParseError(f"a number too large to read ({exc})", where) from None
+        raise ParseError(f"a number too large to read: {exc}", where) from None
     except RecursionError:
         raise ParseError("JSON nested too deeply to read", Location(source)) from None
     try:
@@ -366,6 +365,18 @@ def loads(text: str, source: str = "<json>") -> Model:
         raise
     except RecursionError:
         raise ModelError("an expression nested too deeply to read", Location(source)) from None
+
+
+class _BigInt(ValueError):
+    """An integer of more digits than symbio reads."""
+
+
+def _int(digits: str) -> int:
+    """An integer as the DDC reader takes them: up to MAX_INT_DIGITS digits, whatever Python's own limit is."""
+    n = len(digits) - digits.startswith("-")
+    if not allow_int_digits(n):
+        raise _BigInt(f"an integer of {n} digits (symbio reads up to {MAX_INT_DIGITS:,})")
+    return int(digits)
 
 
 def _constant(name: str):
