@@ -28,6 +28,68 @@ def _fail(err: SymbioError):
     sys.exit(err.exit_code)
 
 
+RECURSION_LIMIT = 20_000
+"""Python frames the compiler may nest: the readers bound a term's depth (2,000 levels,
+:data:`symbio.compiler.ddc.prolog.reader.MAX_DEPTH`) and the recursive walks over
+it take a few frames a level; Python's default of 1,000 is not enough for them."""
+_STACK_BYTES = 96 << 20  # the main thread's C stack for those frames (the kernel keeps 128 MiB free for it)
+
+
+def _deepen_stack() -> None:
+    """Raise the recursion limit (and the main thread's stack rlimit so that the frames fit)."""
+    if sys.getrecursionlimit() >= RECURSION_LIMIT:
+        return
+    try:
+        import resource
+
+        soft, hard = resource.getrlimit(resource.RLIMIT_STACK)
+        if soft != resource.RLIM_INFINITY and soft < _STACK_BYTES:
+            want = _STACK_BYTES if hard == resource.RLIM_INFINITY else min(hard, _STACK_BYTES)
+            resource.setrlimit(resource.RLIMIT_STACK, (want, hard))
+            soft = want
+        frames = RECURSION_LIMIT if soft == resource.RLIM_INFINITY else min(RECURSION_LIMIT, soft // 4096)
+    except (ImportError, OSError, ValueError):
+        frames = 5_000
+    if frames > sys.getrecursionlimit():
+        sys.setrecursionlimit(frames)
+
+
+def _too_deep(exc: RecursionError, kwargs) -> SymbioError:
+    """A recursion past :data:`RECURSION_LIMIT` the readers' depth bounds did not catch: at the model file."""
+    from .errors import LimitError, Location
+
+    model = kwargs.get("model")
+    return LimitError(f"the input nests too deeply for symbio to process (more than {sys.getrecursionlimit():,} "
+                      f"levels of recursion: {exc}); flatten its deepest term or expression",
+                      Location(model) if isinstance(model, str) and model else None)
+
+
+def _settle_budget() -> None:
+    """The command ends on an error: a budget's watchdog must not end the process too."""
+    from . import guards
+
+    budget = guards.active()
+    if budget is not None:
+        budget.acknowledge()
+
+
+def _out_of_memory(exc: MemoryError, kwargs) -> SymbioError:
+    """An allocation failed before the memory budget's watchdog saw it coming (one large array): exit 7."""
+    from . import guards
+    from .errors import LimitError, Location
+    from .memory import available_bytes, format_bytes
+
+    phase, function = guards.phase_of_traceback(exc.__traceback__)
+    model = kwargs.get("model")
+    free = available_bytes()
+    room = f" ({format_bytes(free)} still free)" if free is not None else ""
+    detail = str(exc).replace("Unable to allocate", "it asked for").replace("bad_alloc", "an allocation")
+    return LimitError(f"{phase[0].upper() + phase[1:]} ran out of memory{room}"
+                      + (f": {detail}" if detail and detail != "std::bad_alloc" else ""),
+                      Location(model) if isinstance(model, str) and model else None,
+                      (f"it was growing in {function}",) if function else ())
+
+
 def handles_errors(fn):
     """Turn a SymbioError into its message and exit code; no traceback.
 
@@ -42,9 +104,20 @@ def handles_errors(fn):
         try:
             try:
                 interrupts.unguard()
+                _deepen_stack()
                 return fn(*args, **kwargs)
             except SymbioError as err:
+                _settle_budget()
                 _fail(err)
+            except MemoryError as exc:
+                if os.environ.get("SYMBIO_DEBUG"):
+                    raise
+                _settle_budget()
+                _fail(_out_of_memory(exc, kwargs))
+            except RecursionError as exc:
+                if os.environ.get("SYMBIO_DEBUG"):
+                    raise
+                _fail(_too_deep(exc, kwargs))
             except (click.exceptions.Exit, click.ClickException, SystemExit):
                 raise
             except Exception as exc:  # a bug in symbio, not the user's mistake
@@ -76,10 +149,34 @@ def bounded(fn):
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
-        with interrupts.bounded():
+        with interrupts.bounded(), _budget(kwargs):
             return fn(*args, **kwargs)
 
     return wrapper
+
+
+_BUDGET: dict = {}  # --max-memory and --max-seconds of the command being run (compile_options sets it)
+
+
+def _budget(kwargs):
+    """The command's memory and time budget (:mod:`symbio.guards`), from --max-memory and --max-seconds."""
+    from . import guards
+    from .errors import Location
+
+    given = _BUDGET.pop("max_memory", None)
+    seconds = _BUDGET.pop("max_seconds", None)
+    if given is None:
+        limit = guards.default_max_memory()
+    else:
+        try:
+            limit = guards.parse_size(given)
+        except ValueError:
+            raise UsageError(f"--max-memory must be a size such as 2G, 800M or 1.5GiB (got {given!r})") from None
+    if seconds is not None and not seconds > 0:
+        raise UsageError(f"--max-seconds must be more than 0 (got {seconds:g})")
+    model = kwargs.get("model")
+    flag = "--max-memory" if given is not None else "the default --max-memory"
+    return guards.watch(limit, seconds, Location(model) if isinstance(model, str) and model else None, flag)
 
 
 def _emit_json(data) -> None:
@@ -266,6 +363,11 @@ _COMMON_COMPILE = [
     click.option("--max-states", type=int, default=None,
                  help="Stop enumerating beyond this many states (exit 7); default 2,000,000."),
     click.option("-v", "--verbose", is_flag=True, help="List what the compiler skipped or grounded in Python."),
+    click.option("--max-memory", type=str, default=None, metavar="SIZE",
+                 help="Stop (exit 7) when the process holds more memory than SIZE (2G, 800M); "
+                      "default: the smaller of 4 GiB and 60 % of the memory free at the start."),
+    click.option("--max-seconds", type=float, default=None, metavar="S",
+                 help="Stop (exit 7) after S seconds of compiling and solving; default: no limit."),
 ]
 
 
@@ -298,7 +400,8 @@ def compile_options(fn):
     """Add the common compile options; the command gets the front ends' as ``copts`` (a mapping)."""
 
     @functools.wraps(fn)
-    def wrapper(*args, declared, **kwargs):
+    def wrapper(*args, declared, max_memory=None, max_seconds=None, **kwargs):
+        _BUDGET.update(max_memory=max_memory, max_seconds=max_seconds)
         return fn(*args, copts=declared.compile_options(), declared=declared, **kwargs)
 
     for opt in reversed(_COMMON_COMPILE):
@@ -475,11 +578,57 @@ def solve_cmd(model, instance, copts, declared, max_states, verbose, backend, ho
     compiled = compile_file(model, instance, copts)
     _notes(compiled, verbose)
     problem = Problem(compiled.model, max_states)
-    decision = solve(chosen, problem, settings)
+    with _horizon_errors(compiled, model, instance, horizon):
+        decision = solve(chosen, problem, settings)
     if as_json:
         _emit_json(decision.to_json())
         return
     _print_decision(decision)
+
+
+class _horizon_errors:  # noqa: N801 - used as a function: `with _horizon_errors(...):`
+    """A limit on the horizon when the model set it (no --horizon): at the place that set it.
+
+    The RDDL instance's ``horizon = N;`` line, the DDC clause that set ``UsedD``
+    (the front end's note), else the model file (an IR file's ``horizon``).
+    """
+
+    def __init__(self, compiled, model: str, instance: str | None, flag):
+        self.compiled, self.model, self.instance, self.flag = compiled, model, instance, flag
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, err, tb):
+        from .errors import LimitError
+
+        if (self.flag is None and isinstance(err, LimitError) and err.location is None
+                and err.message.startswith("a horizon of")):
+            raise LimitError(err.message.replace("give a smaller --horizon", "give a smaller --horizon or "
+                                                 "lower the model's horizon"), self._where(), err.notes) from None
+        return False
+
+    def _where(self):
+        import re
+
+        from .errors import Location
+
+        for note in self.compiled.notes:
+            m = re.match(r"(.+):(\d+):(\d+): horizon \d+ from ", note)
+            if m:
+                return Location(m.group(1), int(m.group(2)), int(m.group(3)))
+        if self.instance is not None and self.compiled.language == "rddl":
+            try:
+                with open(self.instance, encoding="utf-8", errors="replace") as fh:
+                    text = fh.read(1 << 24)
+            except OSError:
+                return Location(self.instance)
+            m = re.search(r"(?<![\w-])horizon\s*=", text)
+            if m is None:
+                return Location(self.instance)
+            line = text.count("\n", 0, m.start()) + 1
+            return Location(self.instance, line, m.start() - (text.rfind("\n", 0, m.start()) + 1) + 1)
+        return Location(self.model)
 
 
 def _print_decision(decision):
@@ -535,7 +684,8 @@ def compare_cmd(model, instance, copts, declared, max_states, verbose, horizon, 
     compiled = compile_file(model, instance, copts)
     _notes(compiled, verbose)
     problem = Problem(compiled.model, max_states)
-    result = compare(problem, settings, seeds)
+    with _horizon_errors(compiled, model, instance, horizon):
+        result = compare(problem, settings, seeds)
     if as_json:
         _emit_json(result.to_json())
         return
@@ -588,12 +738,14 @@ def simulate_cmd(model, instance, copts, declared, max_states, verbose, policy, 
     compiled = compile_file(model, instance, copts)
     _notes(compiled, verbose)
     m = compiled.model
+    given_horizon = horizon
     horizon, discount = resolve_horizon_discount(m, SolveSettings(horizon=horizon, discount=discount))
     if horizon is None:
         raise UsageError("simulating needs a finite horizon: give --horizon H")
     simulator = Simulator(m)
     if policy == "vi":
-        chosen = vi_policy(Problem(m, max_states), horizon, discount)
+        with _horizon_errors(compiled, model, instance, given_horizon):
+            chosen = vi_policy(Problem(m, max_states), horizon, discount)
     else:
         chosen = RandomPolicy(simulator.sampler)
     result = simulator.run(chosen, episodes, horizon, discount, np.random.default_rng(seed))

@@ -11,6 +11,7 @@ undefined initial value is ``null``.
 from __future__ import annotations
 
 import json
+import re
 
 from ...errors import Location, ModelError
 from .expr import (
@@ -46,7 +47,7 @@ from .model import (
     Variable,
     VarType,
 )
-from .values import value_from_json, value_to_json
+from .values import MAX_INT_DIGITS, allow_int_digits, value_from_json, value_to_json
 
 FORMAT = "symbio-ir"
 VERSION = 1
@@ -109,7 +110,7 @@ def expr_from_json(d) -> Expr:
             return Call(d[1], tuple(expr_from_json(a) for a in d[2]))
         if tag == "ite":
             return Ite(expr_from_json(d[1]), expr_from_json(d[2]), expr_from_json(d[3]))
-    except (IndexError, KeyError, TypeError, ValueError) as exc:
+    except (IndexError, KeyError, TypeError, ValueError, OverflowError) as exc:
         raise ModelError(f"malformed expression {json.dumps(d)[:80]}: {exc}") from None
     raise ModelError(f"unknown expression tag {tag!r}")
 
@@ -277,7 +278,7 @@ def from_json(d: dict, source: str = "<json>") -> Model:
         )
     except ModelError:
         raise
-    except (KeyError, TypeError, ValueError) as exc:
+    except (KeyError, TypeError, ValueError, IndexError, AttributeError, OverflowError) as exc:
         raise ModelError(f"malformed IR file: {type(exc).__name__}: {exc}", Location(source)) from None
 
 
@@ -303,11 +304,81 @@ def dumps(model: Model) -> str:
     return "{\n" + ",\n".join(parts) + "\n}\n"
 
 
-def loads(text: str, source: str = "<json>") -> Model:
-    try:
-        d = json.loads(text)
-    except json.JSONDecodeError as exc:
-        from ...errors import ParseError
+MAX_JSON_DEPTH = 1000
+"""How deep arrays and objects may nest in a JSON file symbio reads (IR, observations).
 
+Python's decoder recurses once a level, and so do the walks over the
+expressions it gives; a bound checked before decoding makes a document nested
+100,000 deep a parse error at the bracket that goes too deep."""
+
+_JSON_TOKEN = re.compile(r'"(?:[^"\\]|\\.)*"?|[\[\]{}]')
+
+
+def too_deep_at(text: str, start: int = 0, limit: int = MAX_JSON_DEPTH) -> int | None:
+    """The offset of the first bracket of ``text`` (from ``start``) nested deeper than ``limit``, or ``None``.
+
+    Strings are skipped (a bracket in a string does not count); the text need
+    not be valid JSON (the decoder reports what else is wrong).
+    """
+    if text.count("[", start) + text.count("{", start) <= limit:
+        return None
+    depth = 0
+    for m in _JSON_TOKEN.finditer(text, start):
+        c = m.group()
+        if c == "[" or c == "{":
+            depth += 1
+            if depth > limit:
+                return m.start()
+        elif c == "]" or c == "}":
+            depth -= 1
+    return None
+
+
+def line_col(text: str, pos: int) -> tuple[int, int]:
+    """1-based line and column of offset ``pos`` in ``text``."""
+    line = text.count("\n", 0, pos) + 1
+    return line, pos - (text.rfind("\n", 0, pos) + 1) + 1
+
+
+def loads(text: str, source: str = "<json>") -> Model:
+    from ...errors import ParseError
+
+    deep = too_deep_at(text)
+    if deep is not None:
+        raise ParseError(f"JSON nested too deeply: more than {MAX_JSON_DEPTH:,} levels; symbio reads up to "
+                         f"{MAX_JSON_DEPTH:,}", Location(source, *line_col(text, deep)))
+    try:
+        d = json.loads(text, parse_constant=_constant, parse_int=_int)
+    except json.JSONDecodeError as exc:
         raise ParseError(exc.msg, Location(source, exc.lineno, exc.colno)) from None
-    return from_json(d, source)
+    except _BigInt as exc:  # more digits than symbio reads anywhere (MAX_INT_DIGITS)
+        big = re.search(r"\d{%d,}" % (MAX_INT_DIGITS + 1), text)
+        where = Location(source, *line_col(text, big.start())) if big else Location(source)
+        raise ParseError(f"a number too large to read: {exc}", where) from None
+    except RecursionError:
+        raise ParseError("JSON nested too deeply to read", Location(source)) from None
+    try:
+        return from_json(d, source)
+    except ModelError as err:
+        if err.location is None:
+            raise ModelError(err.message, Location(source), err.notes) from None
+        raise
+    except RecursionError:
+        raise ModelError("an expression nested too deeply to read", Location(source)) from None
+
+
+class _BigInt(ValueError):
+    """An integer of more digits than symbio reads."""
+
+
+def _int(digits: str) -> int:
+    """An integer as the DDC reader takes them: up to MAX_INT_DIGITS digits, whatever Python's own limit is."""
+    n = len(digits) - digits.startswith("-")
+    if not allow_int_digits(n):
+        raise _BigInt(f"an integer of {n} digits (symbio reads up to {MAX_INT_DIGITS:,})")
+    return int(digits)
+
+
+def _constant(name: str):
+    """``NaN``, ``Infinity``, ``-Infinity`` (Python's extension): read as floats, as before; validation decides."""
+    return float(name)
