@@ -127,3 +127,19 @@ def test_engine_numba_without_numba_is_a_usage_error(monkeypatch):
     params = HypeParams(engine="numba", episodes=5, seed=0)
     with pytest.raises(UsageError, match=r"symbio\[fast\]"):
         HypePlanner(k, params, model.max_value).plan(*k.roots(), params)
+
+
+def test_the_first_compile_is_announced_and_a_cached_one_is_not(tmp_path, monkeypatch, capsys):
+    from symbio.backends.hype_mc import HypeBackend
+
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(compiled, "_WARM", [False])
+    monkeypatch.setattr(compiled, "warm", lambda: True)  # the note only: no 20-90 s compile here
+    assert not compiled.cached()
+    HypeBackend().warm_up()
+    assert "compiling HYPE's episode loop" in capsys.readouterr().err
+    (tmp_path / "hype_mc").mkdir()
+    (tmp_path / "hype_mc" / "compiled.run_episodes-313.py311.nbi").write_bytes(b"")
+    assert compiled.cached()
+    HypeBackend().warm_up()
+    assert capsys.readouterr().err == ""

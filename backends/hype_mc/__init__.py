@@ -18,6 +18,7 @@ samples. One module per concern:
 from __future__ import annotations
 
 import math
+import sys
 import time
 
 import numpy as np
@@ -87,6 +88,10 @@ class HypeBackend:
 
         The results are the same either way; see :mod:`.compiled`.
         """
+        if compiled.available() and not compiled.is_warm() and not compiled.cached():
+            # a one-time wait that would otherwise look like a hang (stderr: stdout may be JSON)
+            print("note: compiling HYPE's episode loop with numba, once (20-90 s; cached afterwards)",
+                  file=sys.stderr, flush=True)
         return compiled.warm()
 
     def reset(self) -> None:

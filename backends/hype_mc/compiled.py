@@ -540,6 +540,24 @@ def warm() -> bool:
     return True
 
 
+def cached() -> bool:
+    """Whether numba's cache seems to hold the loop already (else the first use compiles for 20-90 s).
+
+    A heuristic over numba's cache files (``compiled.run_episodes-LINE.pyXY.nbi``
+    beside this module, in the user's cache, or under ``NUMBA_CACHE_DIR``): it only decides
+    whether to tell the user about the wait.
+    """
+    import glob
+    import os
+
+    if os.environ.get("NUMBA_CACHE_DIR"):  # numba then caches there only
+        roots = [os.environ["NUMBA_CACHE_DIR"]]
+    else:  # beside the module, or (read-only installs) the user's cache
+        roots = [os.path.join(os.path.dirname(os.path.abspath(__file__)), "__pycache__"),
+                 os.path.join(os.path.expanduser("~"), ".cache", "numba")]
+    return any(glob.glob(os.path.join(r, "**", "compiled.run_episodes-*.nbi"), recursive=True) for r in roots)
+
+
 def _exercise() -> None:
     """One call of each entry point on a one-state model, with the argument types of real calls."""
     i64, f64 = np.int64, np.float64
