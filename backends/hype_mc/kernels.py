@@ -203,8 +203,10 @@ class FlatKernel:
         """The tables :func:`.compiled.run_episodes` reads, in its argument order, and its workspace width (built once)."""
         got = getattr(self, "_compiled_tables", None)
         if got is None:
-            got = (np.int64(self.n_states), self._indptr, self._cols, self._data, self._cdf, self._sptr, self._scol,
-                   self._sact, self._sp_live, self._sp_term, self._sp_term_r, self._applicable_T, self._reward_T,
+            c = np.ascontiguousarray  # one layout (C) for every table: numba compiles once per layout
+            got = (np.int64(self.n_states), c(self._indptr), c(self._cols), c(self._data), c(self._cdf),
+                   c(self._sptr), c(self._scol), c(self._sact), c(self._sp_live), c(self._sp_term),
+                   c(self._sp_term_r), c(self._applicable_T), c(self._reward_T),
                    np.ascontiguousarray(self._terminal, dtype=np.bool_),
                    np.ascontiguousarray(self._terminal_reward, dtype=np.float64),
                    # the widest state's slice: the workspace one estimate's products and masses need
