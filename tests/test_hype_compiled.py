@@ -143,3 +143,10 @@ def test_the_first_compile_is_announced_and_a_cached_one_is_not(tmp_path, monkey
     assert compiled.cached()
     HypeBackend().warm_up()
     assert capsys.readouterr().err == ""
+
+
+def test_episodes_run_in_calls_of_bounded_size_with_the_same_stream(monkeypatch):
+    from symbio.backends.hype_mc import planner
+
+    monkeypatch.setattr(planner, "EPISODES_PER_CALL", 7)  # 60 episodes: 9 calls, the uniforms refilled between
+    assert_same(plan_both("mission", episodes=60, depth=6, seed=8))

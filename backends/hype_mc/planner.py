@@ -93,6 +93,7 @@ def value_bounds(kernel, depth: int, discount: float, max_value: float | None) -
 
 
 COMPILE_PAYS_STEPS = 25_000
+EPISODES_PER_CALL = 1024  # episodes per call of the compiled loop (its uniforms: 1024 (1 + 3 D) doubles)
 
 
 def use_compiled(kernel, params: HypeParams) -> bool:
@@ -322,8 +323,10 @@ class HypePlanner:
         D = params.depth
         tables = kernel.compiled_tables()
         q, G, GV, C, table = store.weights.sums()
-        # at most 1 + 3 D uniforms an episode, drawn ahead in the kernel's blocks (the same stream)
-        U = rng.random(-(-n_episodes * (1 + 3 * D) // RANDOM_BLOCK) * RANDOM_BLOCK)
+        # at most 1 + 3 D uniforms an episode, drawn ahead in the kernel's blocks (the same stream),
+        # for at most EPISODES_PER_CALL episodes at a time (a call of 10^9 episodes must not draw them all)
+        per_episode = 1 + 3 * D
+        U = np.zeros(0)
         upos = np.zeros(1, np.int64)
         greedy = np.zeros(kernel.n_actions, np.int64)
         order = np.full(kernel.n_actions, -1, np.int64)
@@ -331,10 +334,15 @@ class HypePlanner:
         cum = np.cumsum(np.asarray(root_probs, np.float64))
         e0 = -1 if store.e0 is None else int(store.e0)
         deadline = params.deadline
-        chunk = n_episodes if deadline is None else 1
+        chunk = min(n_episodes, EPISODES_PER_CALL) if deadline is None else 1
         done, hit, m = 0, False, 0
         while m < n_episodes:
             m1 = min(n_episodes, m + chunk)
+            need = (m1 - m) * per_episode
+            if U.size - upos[0] < need:  # the unused rest, then the stream's next blocks
+                fresh = rng.random(-(-(need - (U.size - upos[0])) // RANDOM_BLOCK) * RANDOM_BLOCK)
+                U = np.concatenate((U[upos[0]:], fresh))
+                upos[0] = 0
             status, ran, e0, store.episodes = compiled.run_episodes(
                 m, m1, n_episodes, roots_a, cum, D, float(params.discount), bounds, float(params.eps_start),
                 float(params.eps_end),
@@ -347,12 +355,14 @@ class HypePlanner:
             store.e0 = None if e0 < 0 else int(e0)
             if status == compiled.NO_ACTION:
                 raise SolverError("hype: no action is applicable in a reachable non-terminal state")
-            m = m1
+            m += ran
             if deadline is not None and m < n_episodes:
                 if time.perf_counter() - t0 >= deadline:
                     hit = True
                     break
                 chunk = min(2 * chunk, 16)
+            elif deadline is None:
+                chunk = min(n_episodes - m, EPISODES_PER_CALL)
         for a in order[order >= 0]:
             greedy_counts[int(a)] = int(greedy[a])
         return done, hit
