@@ -91,13 +91,14 @@ class _Linear:
         self.suffix_max = list(reversed(maxs))
         self.rest_lo, self.rest_hi = rest_bounds
 
-    def possible(self, frontier: int, chosen) -> bool:
-        """Can it hold once the fluents up to ``frontier`` are decided (``chosen`` non-default)?"""
+    def delta(self, i: int, value: int) -> float:
+        """How far choosing ``value`` for fluent ``i`` moves the sum from its defaults."""
+        return self.contrib[i][value] - self.default_part[i]
+
+    def possible(self, frontier: int, moved: float) -> bool:
+        """Can it hold once the fluents up to ``frontier`` are decided (``moved``: the choices' deltas, summed)?"""
         k = bisect.bisect_right(self.vars, frontier)
-        part = self.default_prefix[k]
-        for i, value in chosen:
-            if i in self.coef:
-                part += self.contrib[i][value] - self.default_part[i]
+        part = self.default_prefix[k] + moved
         lo = part + self.suffix_min[k] + self.rest_lo
         hi = part + self.suffix_max[k] + self.rest_hi
         op = self.op
@@ -120,9 +121,6 @@ class _Linear:
             if i in self.coef:
                 total += self.contrib[i][k] - self.default_part[i]
         return total
-
-    def residual(self, assignment) -> Expr:
-        return mk_cmp(self.op, mk_arith("+", number(self.total(assignment)), self.rest), ZERO)
 
 
 def _linear_form(e: Expr, numeric_action):
@@ -242,26 +240,31 @@ class JointActions:
             return Const(False)
         return e
 
-    def _residual(self, c: _Constraint, assignment: "_Assignment") -> Expr:
+    def _residual(self, c: _Constraint, assignment: "_Assignment", total: float | None = None) -> Expr:
         # it depends only on the non-default choices among the fluents c mentions (on their
-        # sum, when linear): joint actions share it
+        # sum, when linear: ``total``, carried down the enumeration): joint actions share it
         if c.linear is not None:
-            key = (id(c), c.linear.total(assignment))
+            if total is None:
+                total = c.linear.total(assignment)
+            key = (id(c), total)
         else:
             key = (id(c), tuple(ik for ik in assignment.chosen.items() if ik[0] in c.mentions))
         hit = self._residuals.get(key)
         if hit is None:
             if c.linear is not None:
-                hit = self._settle(c.linear.residual(assignment))
+                hit = self._settle(mk_cmp(c.linear.op, mk_arith("+", number(total), c.linear.rest), ZERO))
             else:
                 binding = {Ref(Layer.ACTION, i): self.avars[i].domain[assignment[i]] for i in c.mentions}
                 hit = self._settle(substitute(c.expr, binding))
             self._residuals[key] = hit
         return hit
 
-    def _possible(self, c: _Constraint, frontier: int, chosen: dict[int, int]) -> bool:
-        if c.linear is not None:
-            return c.linear.possible(frontier, chosen.items())
+    def _possible(self, c: _Constraint, frontier: int, chosen: dict[int, int], sums: dict, value: int) -> bool:
+        """Can ``c`` hold once fluent ``frontier`` takes ``value`` (``sums``: the parent's, without it)?"""
+        lin = c.linear
+        if lin is not None:
+            moved = sums.get(id(c))
+            return lin.possible(frontier, (0.0 if moved is None else moved[0]) + lin.delta(frontier, value))
         # the answer depends only on the decided values of the fluents c mentions
         key = (id(c), tuple(chosen.get(j, self.defaults[j]) if j <= frontier else -1 for j in c.order))
         hit = self._checked.get(key)
@@ -293,34 +296,42 @@ class JointActions:
         n = len(self.avars)
         choices = [len(v.domain) - 1 for v in self.avars]
         k = min(self.max_nondef, n)
-        # the number of assignments with at most k non-default fluents (elementary symmetric sums)
-        e = [1.0] + [0.0] * k
-        for c in choices:
-            for j in range(k, 0, -1):
-                e[j] += e[j - 1] * c
-        total = sum(e)
-        shown = f"{total:.3g}" if total >= 1e6 else str(int(total))
+        if k >= n:  # every subset: the product, not the O(n k) sums below (3,000 fluents took seconds)
+            total = math.prod(float(1 + c) for c in choices)
+        else:
+            # the number of assignments with at most k non-default fluents (elementary symmetric sums)
+            e = [1.0] + [0.0] * k
+            for c in choices:
+                for j in range(k, 0, -1):
+                    e[j] += e[j - 1] * c
+            total = sum(e)
+        if math.isinf(total):
+            shown = f"about 10^{int(sum(math.log10(1 + c) for c in choices))}"
+        else:
+            shown = f"{total:.3g}" if total >= 1e6 else str(int(total))
         bound = "unbounded" if self.max_nondef >= n else str(self.max_nondef)
         return f"{n} ground action fluents, max-nondef-actions {bound}: {shown} combinations before the preconditions"
 
     def enumerate(self) -> list[Action]:
         avars = self.avars
         n = len(avars)
-        actions: list[Action] = []
+        found: list[tuple[tuple, list]] = []   # (choices, residual conjuncts): labelled once all are found
         visits = 0
         visit_limit = 64 * self.limit + 100_000
-        # stack of (frontier, chosen) nodes; chosen maps var -> value index, in var order
-        stack: list[tuple[int, tuple]] = [(-1, ())]
+        # depth-first stack of (frontier, chosen, sums): chosen holds (var, value index) pairs in
+        # var order; sums maps each linear constraint the choices touch to (the choices' deltas,
+        # its action part), so the checks below cost O(1) however many choices a node has
+        stack: list[tuple[int, tuple, dict]] = [(-1, (), {})]
         while stack:
-            frontier, chosen = stack.pop()
+            frontier, chosen, sums = stack.pop()
             visits += 1
             if visits > visit_limit:
                 raise LimitError(f"the joint actions of {self.where} take too long to enumerate ({self._space()});"
                                  " raise --max-joint-actions (RddlOptions.max_joint_actions) or lower max-nondef-actions")
-            action = self._action(dict(chosen), chosen)
-            if action is not None:
-                actions.append(action)
-                if len(actions) > self.limit:
+            residuals = self._admit(dict(chosen), sums)
+            if residuals is not None:
+                found.append((chosen, residuals))
+                if len(found) > self.limit:
                     raise LimitError(
                         f"{self.where} has more than {self.limit} joint actions ({self._space()} prune them);"
                         " raise --max-joint-actions (RddlOptions.max_joint_actions), or lower max-nondef-actions in the instance")
@@ -330,20 +341,43 @@ class JointActions:
             children = []
             for i in range(frontier + 1, n):
                 var = avars[i]
+                touching = self.by_var[i]
                 for k in range(len(var.domain)):
                     if k == var.default:
                         continue
                     as_dict[i] = k
-                    if all(self._possible(c, i, as_dict) for c in self.by_var[i]):
-                        children.append((i, chosen + ((i, k),)))
+                    if all(self._possible(c, i, as_dict, sums, k) for c in touching):
+                        children.append((i, chosen + ((i, k),), self._moved(sums, touching, i, k)))
                     del as_dict[i]
             stack.extend(reversed(children))  # depth first, in fluent order
-        if not actions:
+        if not found:
             raise GroundingError(f"no joint action of {self.where} satisfies the action preconditions"
                                  f"{self.nondef_bound}", self.location)
+        actions = []
+        for chosen, residuals in found:
+            values = list(self.defaults)
+            for i, k in chosen:
+                values[i] = k
+            actions.append(Action(joint_action_label(avars, chosen), tuple(values), mk_and(*residuals), None))
         return actions
 
-    def _action(self, assignment: dict[int, int], chosen: tuple) -> Action | None:
+    @staticmethod
+    def _moved(sums: dict, touching: list, i: int, k: int) -> dict:
+        """``sums`` after fluent ``i`` takes value ``k`` (a new dict when a linear constraint mentions ``i``)."""
+        child = None
+        for c in touching:
+            lin = c.linear
+            if lin is None:
+                continue
+            if child is None:
+                child = dict(sums)
+            d = lin.delta(i, k)
+            moved, total = child.get(id(c), (0.0, lin.default_total))
+            child[id(c)] = (moved + d, total + d)
+        return sums if child is None else child
+
+    def _admit(self, assignment: dict[int, int], sums: dict) -> list | None:
+        """What the constraints still ask of the state under this joint action; None when it is not allowed."""
         residuals = list(self.state_only)
         touched = {id(c): c for i in assignment for c in self.by_var[i]}
         if any(cid not in touched for cid in self.default_false):
@@ -352,20 +386,15 @@ class JointActions:
             if id(c) not in touched:
                 residuals.extend(conjuncts(c.default_residual))
         full = _Assignment(self.defaults, assignment)
-        for c in touched.values():
-            r = self._residual(c, full)
+        for cid, c in touched.items():
+            r = self._residual(c, full, sums[cid][1] if c.linear is not None else None)
             if r == Const(False):
                 return None
             if r != TRUE:
                 residuals.extend(conjuncts(r))
         if contradictory(residuals):
             return None
-        values = list(self.defaults)
-        for i, k in chosen:
-            values[i] = k
-        values = tuple(values)
-        label = joint_action_label(self.avars, chosen)
-        return Action(label, values, mk_and(*residuals), None)
+        return residuals
 
 
 class _Assignment:
