@@ -678,7 +678,9 @@ def _print_decision(decision):
         highlight=False,
     )
     if decision.extra.get("deadline_hit"):
-        console.print(f"the deadline stopped it after {decision.extra.get('episodes')} episode(s)", highlight=False)
+        done = decision.extra.get("episodes")
+        done = f"{done} episode(s)" if done is not None else f"{decision.extra.get('trials')} trial(s)"
+        console.print(f"the deadline stopped it after {done}", highlight=False)
 
 
 @cli.command("compare", cls=RegistryCommand, backends="hype")

@@ -218,3 +218,13 @@ def test_planning_without_enumeration_returns_an_applicable_action(case, number)
     labels = [model.action_label(a) for a in range(len(model.actions))]
     assert sampler.applicable(sampler.init_rows)[0, labels.index(d.action)]
     assert d.time_s < 1.0
+
+
+def test_solve_says_how_many_trials_the_deadline_allowed(runner):
+    from test_rddl_corpus import instance
+    from symbio.cli import cli
+
+    res = runner.invoke(cli, ["solve", *instance("IPPC2011/SysAdmin", 1), "--backend", "uct", "--deadline", "0.05"])
+    assert res.exit_code == 0, res.output
+    line = [ln for ln in res.output.splitlines() if ln.startswith("the deadline stopped it")]
+    assert len(line) == 1 and line[0].endswith("trial(s)") and "None" not in line[0], res.output
