@@ -44,16 +44,37 @@ def test_a_seeded_sample_of_mutants_ends_ok_or_located(fuzz_ctx, tmp_path):
         pytest.fail(_report(failures), pytrace=False)
 
 
+# A case that once ran past its time limit is now stopped by --max-seconds; it is run with a
+# shorter limit (its budget 4 s rather than 14 s), which checks the same thing: the budget
+# fires and the process ends in time, with a located limit error.
+HANG_TIMEOUT = 10.0
+
+
+def _found_class(case_dir: str) -> str:
+    with open(os.path.join(case_dir, "case.json"), encoding="utf-8") as fh:
+        return json.load(fh).get("found", {}).get("class", "")
+
+
 @pytest.fixture(scope="module")
 def regression_results(tmp_path_factory):
-    """Every kept regression case, run once on the pool (a hang costs its timeout once, shared by two workers)."""
-    cases = [mutants.Case.from_dir(d) for d in REGRESSION_DIRS]
+    """Every kept regression case, run once on the pool (a hang costs its timeout once, shared by two workers).
+
+    They run as children of the fork server (0.6 s a case rather than 2.4 s
+    as new processes: the same class, exit code and error line on 40 cases,
+    tests/fuzz/README.md); the seeded sample above keeps spawning the real
+    console script.
+    """
     ctx = mutants.default_context()
-    if ctx.ippc is None and any("{ippc}" in a for c in cases for a in c.argv):
-        pytest.fail("the rddlrepository package (the test extra) is not installed; an IPPC regression case needs it")
-    results = runner.run_all(cases, ctx, str(tmp_path_factory.mktemp("fuzz-regressions")),
-                             workers=2, timeout=runner.CI_TIMEOUT, mem_cap=runner.MEMORY_CAP)
-    return dict(zip(REGRESSION_DIRS, results))
+    results = {}
+    root = str(tmp_path_factory.mktemp("fuzz-regressions"))
+    for hangs, timeout in ((True, HANG_TIMEOUT), (False, runner.CI_TIMEOUT)):
+        dirs = [d for d in REGRESSION_DIRS if (_found_class(d) == "timeout") == hangs]
+        cases = [mutants.Case.from_dir(d) for d in dirs]
+        if ctx.ippc is None and any("{ippc}" in a for c in cases for a in c.argv):
+            pytest.fail("the rddlrepository package (the test extra) is not installed; an IPPC regression case needs it")
+        results.update(zip(dirs, runner.run_all(cases, ctx, root, workers=2, timeout=timeout,
+                                                mem_cap=runner.MEMORY_CAP, fork=True)))
+    return results
 
 
 @pytest.mark.slow
