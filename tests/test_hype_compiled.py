@@ -122,7 +122,7 @@ def test_a_deadline_stops_between_episodes():
 
 def test_engine_numba_without_numba_is_a_usage_error(monkeypatch):
     model, k = kernel_of("wandering")
-    monkeypatch.setattr(compiled, "numba", None)
+    monkeypatch.setattr(compiled, "_NUMBA", [False])
     monkeypatch.setattr(compiled, "_WARM", [False])
     params = HypeParams(engine="numba", episodes=5, seed=0)
     with pytest.raises(UsageError, match=r"symbio\[fast\]"):

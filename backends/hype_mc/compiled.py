@@ -23,10 +23,7 @@ import math
 
 import numpy as np
 
-try:  # an optional extra: the interpreted loop is the reference
-    import numba
-except ImportError:  # pragma: no cover - exercised where numba is absent
-    numba = None
+import importlib.util
 
 RETURN, MAX, BELLMAN = 0, 1, 2
 STORING_CODES = {"return": RETURN, "max": MAX, "bellman": BELLMAN}
@@ -37,11 +34,39 @@ OK, NO_ACTION, NO_UNIFORMS = 0, 1, 2
 
 
 def available() -> bool:
-    return numba is not None
+    """Whether numba (an optional extra) is installed; found without importing it."""
+    return _NUMBA[0]
+
+
+_NUMBA = [importlib.util.find_spec("numba") is not None]
+_JITTED: list[str] = []
 
 
 def _jit(fn):
-    return numba.njit(cache=True, nogil=True)(fn) if numba is not None else fn
+    """Mark ``fn`` for numba; :func:`warm` compiles it (until then it is the plain Python function).
+
+    Importing numba takes 1-2 s, which a one-off decision (interpreted, see
+    :func:`warm`) should not pay: so the module's functions become numba's
+    dispatchers only when a session asks for the compiled loop. They are
+    replaced in this module's globals, in definition order, before any runs,
+    so each finds the others as dispatchers when numba compiles it.
+    """
+    _JITTED.append(fn.__name__)
+    return fn
+
+
+def _compile_all() -> None:
+    if _DISPATCHING[0]:
+        return
+    import numba
+
+    scope = globals()
+    for name in _JITTED:
+        scope[name] = numba.njit(cache=True, nogil=True)(scope[name])
+    _DISPATCHING[0] = True
+
+
+_DISPATCHING = [False]  # the functions are numba's dispatchers (once; warm() may be reset by tests)
 
 
 # --- the flat sums (the store's per-state proposal, as _FlatSums keeps it) -------------
@@ -532,9 +557,10 @@ def warm() -> bool:
     decisions (a robot session, ``compare``) and has called this. Returns
     whether the compiled loop is in use.
     """
-    if numba is None:
+    if not available():
         return False
     if not _WARM[0]:
+        _compile_all()
         _exercise()
         _WARM[0] = True
     return True

@@ -43,8 +43,31 @@ import math
 from dataclasses import dataclass
 from functools import cached_property
 
+import importlib
+
 import numpy as np
-from scipy import special, stats
+
+
+class _OnFirstUse:
+    """A module imported when one of its names is first read (then kept as an attribute here).
+
+    scipy.special and scipy.stats take 1-2 s to import. This module is
+    imported by the lazy path's distributions whatever the program, and by
+    ``symbio solve``'s path choice on every DDC domain; only a program with a
+    continuous distribution should pay for scipy.
+    """
+
+    def __init__(self, name: str):
+        self._name = name
+
+    def __getattr__(self, attr: str):
+        value = getattr(importlib.import_module(self._name), attr)
+        setattr(self, attr, value)
+        return value
+
+
+special = _OnFirstUse("scipy.special")
+stats = _OnFirstUse("scipy.stats")
 
 from ...errors import GroundingError, Location
 from .prolog.builtins import evaluate
