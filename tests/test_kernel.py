@@ -35,6 +35,11 @@ from test_rddl_corpus import CASES, instance
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
+# the engines compared with the interpreter everywhere: the numpy target (no compile) and the table-driven
+# evaluator (compiled once per machine, then loaded); numba's per-model target compiles each model (one case)
+VM = pytest.param("vm", marks=pytest.mark.skipif(not available(), reason="numba is not installed"))
+ENGINES = ["numpy", VM]
+
 
 # --- random factored models -----------------------------------------------------------
 
@@ -242,11 +247,12 @@ def all_rows(model) -> np.ndarray:
 # --- the tests ----------------------------------------------------------------------------
 
 
+@pytest.mark.parametrize("engine", ENGINES)
 @pytest.mark.parametrize("seed", range(40))
-def test_random_models_agree_on_the_numpy_target(seed):
+def test_random_models_agree(seed, engine):
     model = random_factored(seed)
-    check_flat(model, "numpy")
-    check_steps(model, "numpy", all_rows(model), seed)
+    check_flat(model, engine)
+    check_steps(model, engine, all_rows(model), seed)
 
 
 @pytest.mark.skipif(not available(), reason="numba is not installed")
@@ -256,8 +262,9 @@ def test_numba_target_agrees(model):
     check_steps(model, "numba", all_rows(model))
 
 
+@pytest.mark.parametrize("engine", ENGINES)
 @pytest.mark.parametrize("broken", ["negative probability", "outside the domain", "no rule", "sum off one"])
-def test_a_model_in_error_fails_alike(broken):
+def test_a_model_in_error_fails_alike(broken, engine):
     """A row in error: the kernel hands it to the interpreter, whose message names rule and state."""
     from dataclasses import replace
 
@@ -274,17 +281,18 @@ def test_a_model_in_error_fails_alike(broken):
                     initial=(InitialState(1.0, (3, True, "r", 0)),), terminal=FALSE)
     ref, ref_err = flat_or_error(model, False)
     assert ref_err is not None and ref_err[0] is ModelError
-    check_flat(model, "numpy")
-    assert check_steps(model, "numpy", all_rows(model)) == 0  # the interpreter raised; the kernel fell back
+    check_flat(model, engine)
+    assert check_steps(model, engine, all_rows(model)) == 0  # the interpreter raised; the kernel fell back
 
 
-def test_the_simulator_draws_the_interpreters_episodes():
+@pytest.mark.parametrize("engine", ENGINES)
+def test_the_simulator_draws_the_interpreters_episodes(engine):
     model = random_factored(3)
     results = []
     for use in (False, True):
         sim = Simulator(model, kernel=False)
         if use:
-            sim.sampler.attach_kernel(kernel_for(model, "numpy"))
+            sim.sampler.attach_kernel(kernel_for(model, engine))
         try:
             results.append(sim.run(RandomPolicy(sim.sampler), 300, 6, 0.9, np.random.default_rng(5)).returns)
         except ModelError as e:
@@ -317,26 +325,28 @@ def shipped_cases():
 SHIPPED = shipped_cases()
 
 
+@pytest.mark.parametrize("engine", ENGINES)
 @pytest.mark.parametrize("case", SHIPPED, ids=[c[0] for c in SHIPPED])
-def test_every_shipped_domain_agrees(case):
+def test_every_shipped_domain_agrees(case, engine):
     _, path, inst, options = case
     try:
         model = compile_file(path, inst, options).model
     except SymbioError as e:  # a domain that needs its scenario (observations): nothing to compare alone
         pytest.skip(str(e))
-    flat = check_flat(model, "numpy", budget_s=3.0)
+    flat = check_flat(model, engine, budget_s=3.0)
     rows = flat.states if flat is not None else FactoredSampler(model).initial(50, np.random.default_rng(0))
-    assert check_steps(model, "numpy", rows[:1000]) >= 0
+    assert check_steps(model, engine, rows[:1000]) >= 0
 
 
+@pytest.mark.parametrize("engine", ENGINES)
 @pytest.mark.parametrize("case", CASES)
-def test_ippc_instance_1_agrees(case):
+def test_ippc_instance_1_agrees(case, engine):
     dom, inst = instance(case, 1)
     try:
         model = compile_file(dom, inst).model
     except LimitError as e:
         pytest.skip(str(e))
-    flat = check_flat(model, "numpy", budget_s=1.0)
+    flat = check_flat(model, engine, budget_s=1.0)
     if flat is not None:
         rows = flat.states[:1000]
     else:  # states along simulated episodes
@@ -353,4 +363,4 @@ def test_ippc_instance_1_agrees(case):
             s, _ = sim.sampler.step(s, policy.act(s, 5, rng), rng)
             rows_list.append(s)
         rows = np.concatenate(rows_list)
-    assert check_steps(model, "numpy", rows) > 0
+    assert check_steps(model, engine, rows) > 0

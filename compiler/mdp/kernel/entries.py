@@ -25,8 +25,10 @@ from ..evaluate import Tables
 from . import drivers
 from .codegen import Unsupported, generate
 from .load import available, load
+from .tables import translate
+from .vm import VmModule
 
-ENGINES = ("numba", "numpy")
+ENGINES = ("numba", "numpy", "vm")
 
 
 class _Cold(Exception):
@@ -62,6 +64,8 @@ def engine() -> str | None:
         return None
     if wanted == "numpy":
         return "numpy"
+    if wanted == "vm":
+        return "vm" if available() else "numpy"
     if wanted == "numba":
         return "numba" if available() else "numpy"
     return "auto"
@@ -76,6 +80,25 @@ class Kernel:
         self.engine = engine_name
         self.vector = engine_name == "numpy"
         tables = tables or Tables(model)
+        self.n_actions = len(model.actions)
+        # each action's values of the action variables, and its index last (the generated code
+        # picks the decision list of the action's group by it)
+        assignment = np.array([a.assignment for a in model.actions], dtype=np.int64).reshape(
+            self.n_actions, len(model.action_vars))
+        self.assign = np.ascontiguousarray(np.hstack([assignment, np.arange(self.n_actions, dtype=np.int64)[:, None]]))
+        self._one = None  # the single-state entry's buffers
+        self.jit_time = 0.0
+        if engine_name == "vm":  # the model as tables for the evaluator compiled once per machine
+            program = translate(model, tables)
+            self.codegen_time = time.perf_counter() - t0
+            t1 = time.perf_counter()
+            self.module = VmModule(program, self.assign)
+            self.jit_time = time.perf_counter() - t1
+            self.n_interm, self.n_next = program.n_interm, program.n_next
+            self.max_outcomes = program.max_outcomes
+            self.branch_reward = program.branch_reward
+            self.n_vars = self.n_interm + self.n_next
+            return
         source = generate(model, tables, self.vector)
         text = source.text
         if not self.vector:
@@ -87,20 +110,14 @@ class Kernel:
         self.n_vars = self.n_interm + self.n_next
         self.max_outcomes = source.max_outcomes
         self.branch_reward = source.branch_reward
-        self.n_actions = len(model.actions)
-        # each action's values of the action variables, and its index last (the generated code
-        # picks the decision list of the action's group by it)
-        assignment = np.array([a.assignment for a in model.actions], dtype=np.int64).reshape(
-            self.n_actions, len(model.action_vars))
-        self.assign = np.ascontiguousarray(np.hstack([assignment, np.arange(self.n_actions, dtype=np.int64)[:, None]]))
-        self._one = None  # the single-state entry's buffers
         self.codegen_time = time.perf_counter() - t0
-        self.jit_time = 0.0
 
     def warm(self) -> float:
         """Compile (or load from numba's cache) every loop, on a tiny input; the seconds it took."""
         if self.vector:
             return 0.0
+        if self.engine == "vm":  # its evaluator was compiled or loaded (and warmed) once per process
+            return self.jit_time
         t0 = time.perf_counter()
         m = self.module
         s = np.zeros((1, self.n_next), np.int64)
@@ -246,6 +263,11 @@ class Kernel:
         if self.vector:
             nxt, rew = self.step(np.asarray(state, np.int64)[None, :], np.array([action]), np.asarray(u)[:, None])
             return nxt[0], float(rew[0])
+        if self.engine == "vm":
+            out = self.module.step1(state, self.assign[action], u)
+            if out is None:
+                raise KernelFallback(0)
+            return out
         one = self._one
         if one is None:
             one = self._one = (np.zeros(self.n_interm, np.int64), np.zeros(self.n_next, np.int64),
@@ -294,7 +316,7 @@ def kernel_for(model: Model, engine_name: str | None = "env", tables: Tables | N
         if not available() or _small(model):
             return None
         engine_name = "numba"
-    if engine_name == "numba" and not available():
+    if engine_name in ("numba", "vm") and not available():
         engine_name = "numpy"
     if engine_name is None:
         return None

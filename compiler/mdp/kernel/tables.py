@@ -1,0 +1,481 @@
+"""A model as flat tables for the generic evaluator (:mod:`.vm`): the cheap per-model step.
+
+Where :mod:`.codegen` writes a model's decision lists as source text (which
+numba then compiles, seconds to minutes per model), this module writes them
+as two flat arrays that one evaluator, compiled once per machine, runs:
+
+* ``I`` (int64): a header (:data:`H_NS` ...), the expressions' postfix
+  bytecode (four ints per instruction: opcode, three operands; jumps hold
+  absolute positions), each expression's (start, end), the decision list of
+  every variable (rules, outcomes, the default), the preconditions, the
+  rewards and the terminal test;
+* ``F`` (float64): constants and each variable's value codes.
+
+Every value lives in one float stack: a truth value as 0/1, a number as
+itself (NaN undefined), a term as its global symbol id (-1 undefined), as
+:class:`~..evaluate.Tables` codes them. A row being evaluated is one int
+vector of value indices: the current state, the intermediates, the next
+state, the action's values and its index (``vals``; :func:`addr`).
+
+The translation follows :class:`.codegen.Emitter` case by case (undefined
+values, a term against a number, the domain checks, the probability checks,
+first-match and additive rewards), and raises :class:`.codegen.Unsupported`
+where the emitter does: the caller keeps the interpreter, which reports it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...ir.expr import And, Arith, Call, Cmp, Const, Defined, Expr, Ite, Layer, Neg, Not, Or, Ref, refs
+from ...ir.model import UNDEF, DefaultKind, Model, Reward, RewardMode
+from ...ir.values import is_numeric
+from ..evaluate import BOOL, NUM, SYM, Tables
+from ..program import specialize_reward
+from ..simplify import specialize
+from .codegen import Unsupported
+
+# opcodes (the evaluator tests the first ones first: keep the frequent ones low)
+(OP_EQK, OP_BOOLREF, OP_CONST, OP_CODEREF, OP_JF_KEEP, OP_JT_KEEP, OP_NEK, OP_NOT, OP_ADD, OP_MUL, OP_SUB,
+ OP_LT, OP_LE, OP_GT, OP_GE, OP_EQ, OP_NEN, OP_NE, OP_JF, OP_JMP, OP_TRUTH, OP_DEFINED, OP_SYMEQ, OP_SYMNE,
+ OP_DEFK, OP_AND2, OP_DIV, OP_NEG, OP_CALL1, OP_MIN, OP_MAX, OP_POW, OP_MOD, OP_FDIV, OP_LOGB) = range(35)
+
+UNARY_CODES = {name: i for i, name in enumerate((
+    "exp", "ln", "sqrt", "abs", "sgn", "floor", "ceil", "round", "sin", "cos", "tan", "asin", "acos", "atan",
+    "sinh", "cosh", "tanh"))}
+BINARY_OPS = {"pow": OP_POW, "mod": OP_MOD, "div": OP_FDIV, "log": OP_LOGB}
+ARITH_OPS = {"+": OP_ADD, "-": OP_SUB, "*": OP_MUL, "/": OP_DIV}
+CMP_OPS = {"<": OP_LT, "<=": OP_LE, ">": OP_GT, ">=": OP_GE, "==": OP_EQ, "!=": OP_NE}
+KIND_CODES = {BOOL: 0, NUM: 1, SYM: 2}
+
+# the header of I
+(H_NS, H_NI, H_NA, H_NACT, H_K, H_STACK, H_EXPRS, H_CPDS, H_PRE, H_TERM, H_REW, H_TREW, H_NVALS) = range(13)
+HEADER = 16
+
+# a rule: condition, kind, outcome count, outcome offset; an outcome of a constant rule: value index, F index of
+# its probability; of a computed rule: value mode and two arguments, its value expression, its probability expression
+RULE_WIDTH, CONST_WIDTH, OUT_WIDTH, CPD_WIDTH = 4, 2, 5, 5
+RULE_CONST, RULE_COMPUTED = 0, 1
+VAL_CONST, VAL_SYM, VAL_BOOL, VAL_NUM = 0, 1, 2, 3
+DEF_PERSIST, DEF_UNDEF, DEF_VALUE, DEF_ERROR = 0, 1, 2, 3
+_DEFAULTS = {DefaultKind.PERSIST: DEF_PERSIST, DefaultKind.UNDEF: DEF_UNDEF, DefaultKind.VALUE: DEF_VALUE,
+             DefaultKind.ERROR: DEF_ERROR}
+MODE_ADDITIVE, MODE_FIRST = 0, 1
+
+
+@dataclass(frozen=True)
+class Program:
+    """The tables of one model and the facts the entries need."""
+
+    I: np.ndarray
+    F: np.ndarray
+    n_interm: int
+    n_next: int
+    n_vals: int
+    max_outcomes: int
+    stack: int
+    branch_reward: tuple[bool, ...]
+
+
+def addr(layer: Layer, index: int, ns: int, ni: int) -> int:
+    """Position of a variable in a row's ``vals``: cur, interm, next, action values (and index)."""
+    if layer is Layer.CUR:
+        return index
+    if layer is Layer.INTERM:
+        return ns + index
+    if layer is Layer.NEXT:
+        return ns + ni + index
+    return 2 * ns + ni + index
+
+
+class _Writer:
+    """Expressions to bytecode, each once (by identity: a model's nodes are shared)."""
+
+    def __init__(self, tables: Tables, ns: int, ni: int):
+        self.tables = tables
+        self.ns, self.ni = ns, ni
+        self.code: list[int] = []
+        self.F: list[float] = []
+        self.I_extra: list[int] = []  # lookup tables (symbol -> index, number order), placed after the code
+        self.exprs: list[tuple[int, int]] = []
+        self._memo: dict[tuple[int, str], tuple[int, str]] = {}
+        self._keep: list[Expr] = []
+        self._codes: dict[tuple[int, int], int] = {}
+        self._floats: dict[float, int] = {}
+        self.longest = 1
+
+    # --- pools -------------------------------------------------------------------
+
+    def const(self, f: float) -> int:
+        if math.isnan(f):
+            self.F.append(f)
+            return len(self.F) - 1
+        hit = self._floats.get(f)
+        if hit is None or math.copysign(1.0, f) != math.copysign(1.0, self.F[hit]):
+            hit = self._floats[f] = len(self.F)
+            self.F.append(f)
+        return hit
+
+    def codes(self, layer: Layer, index: int) -> int:
+        key = (0 if layer in (Layer.CUR, Layer.NEXT) else int(layer), index)
+        hit = self._codes.get(key)
+        if hit is None:
+            t = self.tables.layer(layer)[index]
+            hit = self._codes[key] = len(self.F)
+            self.F.extend(float(x) for x in t.codes)
+        return hit
+
+    def extra(self, values) -> int:
+        """Offset (relative to the extra section) of an int table."""
+        off = len(self.I_extra)
+        self.I_extra.extend(int(x) for x in values)
+        return off
+
+    # --- instructions ------------------------------------------------------------
+
+    def pos(self) -> int:
+        """Absolute position in I of the next instruction."""
+        return HEADER + len(self.code)
+
+    def ins(self, op: int, a: int = 0, b: int = 0, c: int = 0) -> int:
+        p = len(self.code)
+        self.code += [op, a, b, c]
+        return p
+
+    def patch(self, p: int, target: int) -> None:
+        self.code[p + 1] = target
+
+    def addr(self, ref: Ref) -> int:
+        return addr(ref.layer, ref.index, self.ns, self.ni)
+
+    # --- expressions -------------------------------------------------------------
+
+    def expression(self, e: Expr, want: str) -> int:
+        """The id of ``e`` compiled as a truth value (``bool``), a number (``num``) or as it is (``any``)."""
+        key = (id(e), want)
+        hit = self._memo.get(key)
+        if hit is not None:
+            return hit[0]
+        start = self.pos()
+        kind = self.emit(e)
+        if want == "bool":
+            self.to_bool(kind)
+        elif want == "num":
+            self.to_num(kind)
+        end = self.pos()
+        self.longest = max(self.longest, (end - start) // 4 + 1)
+        eid = len(self.exprs)
+        self.exprs.append((start, end))
+        self._memo[key] = (eid, kind)
+        self._keep.append(e)
+        return eid
+
+    def kind_of(self, e: Expr) -> str:
+        """The kind of an expression compiled with ``any``."""
+        return self._memo[(id(e), "any")][1]
+
+    def to_bool(self, kind: str) -> None:
+        if kind == NUM:
+            self.ins(OP_TRUTH)
+        elif kind != BOOL:
+            raise Unsupported("a term is used where a truth value is needed")
+
+    def to_num(self, kind: str) -> None:
+        if kind == SYM:
+            raise Unsupported("a term is used where a number is needed")
+        # a truth value is 0/1 already
+
+    def bool(self, e: Expr) -> None:
+        self.to_bool(self.emit(e))
+
+    def num(self, e: Expr) -> None:
+        self.to_num(self.emit(e))
+
+    def emit(self, e: Expr) -> str:
+        if isinstance(e, Const):
+            v = e.value
+            if v is UNDEF:
+                self.ins(OP_CONST, self.const(-1.0))
+                return SYM
+            if isinstance(v, bool):
+                self.ins(OP_CONST, self.const(1.0 if v else 0.0))
+                return BOOL
+            if is_numeric(v):
+                self.ins(OP_CONST, self.const(float(v)))
+                return NUM
+            self.ins(OP_CONST, self.const(float(self.tables.symbol(v))))
+            return SYM
+        if isinstance(e, Ref):
+            t = self.tables.layer(e.layer)[e.index]
+            if t.kind == BOOL:
+                self.ins(OP_BOOLREF, self.addr(e), t.true_index)
+                return BOOL
+            self.ins(OP_CODEREF, self.addr(e), self.codes(e.layer, e.index))
+            return t.kind
+        if isinstance(e, Defined):
+            t = self.tables.layer(e.ref.layer)[e.ref.index]
+            self.ins(OP_DEFINED, self.addr(e.ref), t.size)
+            return BOOL
+        if isinstance(e, Not):
+            self.bool(e.arg)
+            self.ins(OP_NOT)
+            return BOOL
+        if isinstance(e, (And, Or)):
+            jump = OP_JF_KEEP if isinstance(e, And) else OP_JT_KEEP
+            self.bool(e.args[0])
+            holes = []
+            for a in e.args[1:]:
+                holes.append(self.ins(jump))
+                self.bool(a)
+            for h in holes:
+                self.patch(h, self.pos())
+            return BOOL
+        if isinstance(e, Cmp):
+            self._cmp(e)
+            return BOOL
+        if isinstance(e, Arith):
+            op = ARITH_OPS.get(e.op)
+            if op is None:
+                raise Unsupported(f"unknown operator {e.op}")
+            self.num(e.args[0])
+            for a in e.args[1:]:
+                self.num(a)
+                self.ins(op)
+            return NUM
+        if isinstance(e, Neg):
+            self.num(e.arg)
+            self.ins(OP_NEG)
+            return NUM
+        if isinstance(e, Ite):
+            self.bool(e.cond)
+            hole = self.ins(OP_JF)
+            kt = self.emit(e.then_)
+            out = self.ins(OP_JMP)
+            self.patch(hole, self.pos())
+            kf = self.emit(e.else_)
+            self.patch(out, self.pos())
+            if kt != kf:
+                if SYM in (kt, kf):
+                    raise Unsupported("if-then-else mixes a term with a number")
+                return NUM  # a truth value is its number already
+            return kt
+        if isinstance(e, Call):
+            n = len(e.args)
+            if e.fn in UNARY_CODES:
+                if n != 1:
+                    for a in e.args:
+                        self.num(a)
+                    raise Unsupported(f"{e.fn} takes one argument")
+                self.num(e.args[0])
+                self.ins(OP_CALL1, UNARY_CODES[e.fn])
+                return NUM
+            if e.fn in ("min", "max"):
+                op = OP_MIN if e.fn == "min" else OP_MAX
+                self.num(e.args[0])
+                for a in e.args[1:]:
+                    self.num(a)
+                    self.ins(op)
+                return NUM
+            if e.fn in BINARY_OPS and n == 2:
+                self.num(e.args[0])
+                self.num(e.args[1])
+                self.ins(BINARY_OPS[e.fn])
+                return NUM
+            raise Unsupported(f"unknown function {e.fn}/{n}")
+        raise Unsupported(f"not an expression: {e!r}")
+
+    def _cmp(self, e: Cmp) -> None:
+        op = e.op
+        if isinstance(e.left, Ref) and isinstance(e.right, Const) and op in ("==", "!="):
+            t = self.tables.layer(e.left.layer)[e.left.index]
+            v = e.right.value
+            k = t.index_of_value(v) if v is not UNDEF else -1
+            if t.kind == BOOL and not isinstance(v, bool) and is_numeric(v):
+                k = t.index_of_value(bool(v)) if v in (0, 1) else -1
+            self.ins(OP_EQK if op == "==" else OP_NEK, self.addr(e.left), k, t.size)
+            return
+        if op not in CMP_OPS:
+            raise Unsupported(f"unknown comparison {op}")
+        mark = len(self.code)
+        kl = self.emit(e.left)
+        left_end = len(self.code)
+        kr = self.emit(e.right)
+        if SYM in (kl, kr):
+            if kl != kr:
+                if op == "==":  # a term never equals a number: neither side is evaluated
+                    del self.code[mark:]
+                    self.ins(OP_CONST, self.const(0.0))
+                    return
+                right = self.code[left_end:]
+                del self.code[left_end:]
+                self.ins(OP_DEFK, KIND_CODES[kl])
+                shift = len(self.code) - left_end
+                self.code += _relocate(right, shift, HEADER + left_end)
+                self.ins(OP_DEFK, KIND_CODES[kr])
+                self.ins(OP_AND2)
+                return
+            if op not in ("==", "!="):
+                raise Unsupported(f"terms cannot be compared with {op}")
+            self.ins(OP_SYMEQ if op == "==" else OP_SYMNE)
+            return
+        if kl == BOOL and kr == BOOL:
+            self.ins(CMP_OPS[op])
+            return
+        self.ins(OP_NEN if op == "!=" else CMP_OPS[op])
+
+
+_JUMPS = (OP_JF_KEEP, OP_JT_KEEP, OP_JF, OP_JMP)
+
+
+def _relocate(code: list[int], shift: int, origin: int) -> list[int]:
+    """Instructions moved ``shift`` ints later: their jump targets (at or after ``origin``) follow."""
+    out = list(code)
+    for p in range(0, len(out), 4):
+        if out[p] in _JUMPS and out[p + 1] >= origin:
+            out[p + 1] += shift
+    return out
+
+
+def _reads_branches(reward: Reward) -> bool:
+    for term in reward.terms:
+        for e in (term.condition, term.value):
+            if any(ref.layer in (Layer.INTERM, Layer.NEXT) for ref in refs(e)):
+                return True
+    return False
+
+
+def translate(model: Model, tables: Tables | None = None) -> Program:
+    """The tables of ``model`` (raises :class:`Unsupported` where the code generator does)."""
+    tables = tables or Tables(model)
+    ns, ni = len(model.state_vars), len(model.interm_vars)
+    na, nact = len(model.action_vars), len(model.actions)
+    w = _Writer(tables, ns, ni)
+    doms = [v.domain for v in model.action_vars]
+
+    # decision lists, interm first: rules (int rows), outcomes; then the per-variable header
+    cpd_rows: list[list[int]] = []
+    rules: list[int] = []
+    outs: list[int] = []  # relative offsets, fixed up below
+    K = 1
+    cpds = [(c, tables.interm[k], k) for k, c in enumerate(model.interm_cpds)]
+    cpds += [(c, tables.state[j], j) for j, c in enumerate(model.next_cpds)]
+    for cpd, t, index in cpds:
+        first = len(rules) // RULE_WIDTH
+        for rule in cpd.rules:
+            K = max(K, len(rule.dist.outcomes))
+            cond = w.expression(rule.condition, "bool")
+            const = all(isinstance(o.prob, Const) and isinstance(o.value, Const) for o in rule.dist.outcomes)
+            off = len(outs)
+            if const:
+                n = 0
+                for o in rule.dist.outcomes:
+                    k = t.index_of_value(o.value.value)
+                    if k < 0:
+                        raise Unsupported(f"a value outside the domain of {t.var}")
+                    p = float(o.prob.value)
+                    if p > 0:
+                        outs += [k, w.const(p)]
+                        n += 1
+                rules += [cond, RULE_CONST, n, off]
+                continue
+            for o in rule.dist.outcomes:
+                if isinstance(o.value, Const):
+                    k = t.index_of_value(o.value.value)
+                    if k < 0:
+                        raise Unsupported(f"a value outside the domain of {t.var}")
+                    row = [VAL_CONST, k, 0, -1]
+                else:
+                    v = w.expression(o.value, "any")
+                    vk = w.kind_of(o.value)
+                    row = _value_mode(w, t, vk) + [v]
+                outs += row + [w.expression(o.prob, "num")]
+            rules += [cond, RULE_COMPUTED, len(rule.dist.outcomes), off]
+        d = cpd.default
+        kind = _DEFAULTS[d.kind]
+        arg = 0
+        if d.kind is DefaultKind.PERSIST:
+            arg = index
+        elif d.kind is DefaultKind.UNDEF:
+            arg = t.size
+        elif d.kind is DefaultKind.VALUE:
+            arg = t.index_of_value(d.value)
+        cpd_rows.append([first, len(cpd.rules), kind, arg, 0])
+
+    pre = [w.expression(specialize(a.precondition, a.assignment, doms), "bool") for a in model.actions]
+    term = w.expression(model.terminal, "bool")
+
+    def reward_rows(reward: Reward) -> list[int]:
+        row = [MODE_ADDITIVE if reward.mode is RewardMode.ADDITIVE else MODE_FIRST, len(reward.terms)]
+        for t in reward.terms:
+            row += [w.expression(t.condition, "bool"), w.expression(t.value, "num")]
+        return row
+
+    rew = reward_rows(model.reward)
+    trew = reward_rows(specialize_reward(model.terminal_reward, None, doms))
+
+    # layout: header, code, extra tables, expressions, decision lists, rules, outcomes, preconditions, rewards
+    code_end = HEADER + len(w.code)
+    extra_off = code_end
+    exprs_off = extra_off + len(w.I_extra)
+    cpds_off = exprs_off + 2 * len(w.exprs)
+    rules_off = cpds_off + CPD_WIDTH * len(cpd_rows)
+    outs_off = rules_off + len(rules)
+    pre_off = outs_off + len(outs)
+    rew_off = pre_off + len(pre)
+    trew_off = rew_off + len(rew)
+    size = trew_off + len(trew)
+    I = np.zeros(size, dtype=np.int64)
+    I[H_NS], I[H_NI], I[H_NA], I[H_NACT] = ns, ni, na, nact
+    I[H_K], I[H_STACK] = K, w.longest + 1
+    I[H_EXPRS], I[H_CPDS], I[H_PRE], I[H_TERM] = exprs_off, cpds_off, pre_off, term
+    I[H_REW], I[H_TREW], I[H_NVALS] = rew_off, trew_off, 2 * ns + ni + na + 1
+    I[HEADER:code_end] = w.code
+    I[extra_off:exprs_off] = w.I_extra
+    if w.exprs:
+        I[exprs_off:cpds_off] = np.array(w.exprs, dtype=np.int64).ravel()
+    rule_arr = np.array(rules, dtype=np.int64).reshape(-1, RULE_WIDTH)
+    for r in range(rule_arr.shape[0]):
+        rule_arr[r, 3] += outs_off
+    out_arr = np.array(outs, dtype=np.int64)
+    # computed outcomes: the SYM and NUM modes point into the extra section
+    for r in range(rule_arr.shape[0]):
+        if rule_arr[r, 1] != RULE_COMPUTED:
+            continue
+        base = int(rule_arr[r, 3]) - outs_off
+        for i in range(int(rule_arr[r, 2])):
+            o = base + OUT_WIDTH * i
+            if out_arr[o] == VAL_SYM:
+                out_arr[o + 1] += extra_off
+            elif out_arr[o] == VAL_NUM:
+                out_arr[o + 2] += extra_off
+    for row in cpd_rows:
+        row[0] = rules_off + RULE_WIDTH * row[0]
+    if cpd_rows:
+        I[cpds_off:rules_off] = np.array(cpd_rows, dtype=np.int64).ravel()
+    I[rules_off:outs_off] = rule_arr.ravel()
+    I[outs_off:pre_off] = out_arr
+    I[pre_off:rew_off] = pre
+    I[rew_off:trew_off] = rew
+    I[trew_off:size] = trew
+    F = np.array(w.F if w.F else [0.0], dtype=np.float64)
+    branch = tuple(_reads_branches(specialize_reward(model.reward, a.assignment, doms)) for a in model.actions)
+    return Program(I, F, ni, ns, int(I[H_NVALS]), K, int(I[H_STACK]), branch)
+
+
+def _value_mode(w: _Writer, t, vk: str) -> list[int]:
+    """How a computed value becomes the variable's index: (mode, a, b), as codegen's ``_index_code``."""
+    if t.kind == SYM:
+        if vk != SYM:
+            raise Unsupported(f"a number is assigned to {t.var}, whose values are terms")
+        return [VAL_SYM, w.extra(t.sym_to_index), len(t.sym_to_index)]
+    if vk == SYM:
+        raise Unsupported(f"a term is assigned to {t.var}")
+    if t.kind == BOOL:
+        fi = t.var.domain.index(False) if False in t.var.domain else -1
+        return [VAL_BOOL, t.true_index, fi]
+    srt = len(w.F)
+    w.F.extend(float(x) for x in t.num_sorted)
+    return [VAL_NUM, srt, w.extra([t.size] + [int(x) for x in t.num_order])]  # the size, then the order
