@@ -38,10 +38,16 @@ from ..program import specialize_reward
 from ..simplify import specialize
 from .codegen import Unsupported
 
-# opcodes (the evaluator tests the first ones first: keep the frequent ones low)
-(OP_EQK, OP_BOOLREF, OP_CONST, OP_CODEREF, OP_JF_KEEP, OP_JT_KEEP, OP_NEK, OP_NOT, OP_ADD, OP_MUL, OP_SUB,
+# opcodes (the evaluator tests the first ones first: keep the frequent ones low). The ``K`` forms take a
+# constant operand (F[a]) in place of a pushed one; ADDB adds a truth-valued variable; LOADP pushes the
+# probability the rule's earlier outcome a computed (a subexpression equal to it: ``1 - p``)
+(OP_BOOLREF, OP_EQK, OP_CONST, OP_ADDB, OP_ADDK, OP_MULK, OP_CODEREF, OP_JF_KEEP, OP_JT_KEEP, OP_ADD, OP_MUL,
+ OP_DIVK, OP_LOADP, OP_NEK, OP_NOT, OP_SUB, OP_SUBK, OP_RSUBK, OP_LTK, OP_LEK, OP_GTK, OP_GEK, OP_EQF, OP_NENK,
  OP_LT, OP_LE, OP_GT, OP_GE, OP_EQ, OP_NEN, OP_NE, OP_JF, OP_JMP, OP_TRUTH, OP_DEFINED, OP_SYMEQ, OP_SYMNE,
- OP_DEFK, OP_AND2, OP_DIV, OP_NEG, OP_CALL1, OP_MIN, OP_MAX, OP_POW, OP_MOD, OP_FDIV, OP_LOGB) = range(35)
+ OP_DEFK, OP_AND2, OP_DIV, OP_RDIVK, OP_NEG, OP_CALL1, OP_MIN, OP_MAX, OP_POW, OP_MOD, OP_FDIV, OP_LOGB,
+ OP_VARN, OP_JFV, OP_JFNV, OP_JTV, OP_JTNV, OP_SUMB) = range(55)
+# VARN: a variable has not the value (not (x == k)); JFV/JFNV/JTV/JTNV (target, addr, k): an operand of
+# and/or that tests a variable, fused with its jump; SUMB (table, n): a sum of truth-valued variables
 
 UNARY_CODES = {name: i for i, name in enumerate((
     "exp", "ln", "sqrt", "abs", "sgn", "floor", "ceil", "round", "sin", "cos", "tan", "asin", "acos", "atan",
@@ -49,15 +55,21 @@ UNARY_CODES = {name: i for i, name in enumerate((
 BINARY_OPS = {"pow": OP_POW, "mod": OP_MOD, "div": OP_FDIV, "log": OP_LOGB}
 ARITH_OPS = {"+": OP_ADD, "-": OP_SUB, "*": OP_MUL, "/": OP_DIV}
 CMP_OPS = {"<": OP_LT, "<=": OP_LE, ">": OP_GT, ">=": OP_GE, "==": OP_EQ, "!=": OP_NE}
+ARITH_K = {"+": OP_ADDK, "-": OP_SUBK, "*": OP_MULK, "/": OP_DIVK}
+ARITH_RK = {"+": OP_ADDK, "-": OP_RSUBK, "*": OP_MULK, "/": OP_RDIVK}  # constant on the left: K op x
+CMP_K = {"<": OP_LTK, "<=": OP_LEK, ">": OP_GTK, ">=": OP_GEK, "==": OP_EQF, "!=": OP_NENK}
 KIND_CODES = {BOOL: 0, NUM: 1, SYM: 2}
 
 # the header of I
 (H_NS, H_NI, H_NA, H_NACT, H_K, H_STACK, H_EXPRS, H_CPDS, H_PRE, H_TERM, H_REW, H_TREW, H_NVALS) = range(13)
 HEADER = 16
 
-# a rule: condition, kind, outcome count, outcome offset; an outcome of a constant rule: value index, F index of
-# its probability; of a computed rule: value mode and two arguments, its value expression, its probability expression
-RULE_WIDTH, CONST_WIDTH, OUT_WIDTH, CPD_WIDTH = 4, 2, 5, 5
+# a rule: condition, kind, outcome count, outcome offset, the condition's test (:meth:`_Writer.test`); an
+# outcome of a constant rule: value index, F index of its probability; of a computed rule: value mode and two
+# arguments, its value expression, its probability expression. A reward term: condition, value, the
+# condition's test, the value's shortcut (1, F index: a constant)
+RULE_WIDTH, CONST_WIDTH, OUT_WIDTH, CPD_WIDTH, TERM_WIDTH = 7, 2, 5, 5, 7
+TEST_EVAL, TEST_VAR, TEST_CONST, TEST_NVAR = 0, 1, 2, 3
 RULE_CONST, RULE_COMPUTED = 0, 1
 VAL_CONST, VAL_SYM, VAL_BOOL, VAL_NUM = 0, 1, 2, 3
 DEF_PERSIST, DEF_UNDEF, DEF_VALUE, DEF_ERROR = 0, 1, 2, 3
@@ -106,6 +118,8 @@ class _Writer:
         self._codes: dict[tuple[int, int], int] = {}
         self._floats: dict[float, int] = {}
         self.longest = 1
+        self.subst: dict[int, int] = {}  # node id -> earlier outcome whose probability it equals (LOADP)
+        self.sums: list[int] = []  # code positions of SUMB instructions (their table offset is relative)
 
     # --- pools -------------------------------------------------------------------
 
@@ -145,6 +159,11 @@ class _Writer:
         self.code += [op, a, b, c]
         return p
 
+    def truncate(self, n: int) -> None:
+        """Drop the instructions from code index n on."""
+        del self.code[n:]
+        self.sums = [q for q in self.sums if q < n]
+
     def patch(self, p: int, target: int) -> None:
         self.code[p + 1] = target
 
@@ -153,14 +172,23 @@ class _Writer:
 
     # --- expressions -------------------------------------------------------------
 
-    def expression(self, e: Expr, want: str) -> int:
-        """The id of ``e`` compiled as a truth value (``bool``), a number (``num``) or as it is (``any``)."""
-        key = (id(e), want)
+    def expression(self, e: Expr, want: str, earlier: tuple = ()) -> int:
+        """The id of ``e`` compiled as a truth value (``bool``), a number (``num``) or as it is (``any``).
+
+        ``earlier``: the probabilities of the rule's outcomes before this one; a
+        subexpression equal to one of them reads the value computed for it.
+        """
+        subst = _shared(e, earlier) if earlier else {}
+        key = (id(e), want, tuple((i, id(earlier[i])) for i in sorted(set(subst.values()))))
         hit = self._memo.get(key)
         if hit is not None:
             return hit[0]
         start = self.pos()
-        kind = self.emit(e)
+        self.subst = subst
+        try:
+            kind = self.emit(e)
+        finally:
+            self.subst = {}
         if want == "bool":
             self.to_bool(kind)
         elif want == "num":
@@ -173,9 +201,34 @@ class _Writer:
         self._keep.append(e)
         return eid
 
+    def instructions(self, eid: int) -> list[list[int]]:
+        start, end = self.exprs[eid]
+        return [self.code[p - HEADER:p - HEADER + 4] for p in range(start, end, 4)]
+
+    def test(self, eid: int) -> list[int]:
+        """How a condition is tested without the stack machine: (TEST_VAR, addr, index): a variable has a
+        value; (TEST_CONST, truth, 0); else (TEST_EVAL, 0, 0)."""
+        code = self.instructions(eid)
+        if len(code) == 1:
+            op, a, b, _ = code[0]
+            if op in (OP_BOOLREF, OP_EQK):
+                return [TEST_VAR, a, b]
+            if op == OP_VARN:
+                return [TEST_NVAR, a, b]
+            if op == OP_CONST:
+                return [TEST_CONST, int(self.F[a] != 0.0), 0]
+        return [TEST_EVAL, 0, 0]
+
+    def shortcut(self, eid: int) -> list[int]:
+        """(1, F index) for a constant number, else (0, 0)."""
+        code = self.instructions(eid)
+        if len(code) == 1 and code[0][0] == OP_CONST:
+            return [1, code[0][1]]
+        return [0, 0]
+
     def kind_of(self, e: Expr) -> str:
         """The kind of an expression compiled with ``any``."""
-        return self._memo[(id(e), "any")][1]
+        return self._memo[(id(e), "any", ())][1]
 
     def to_bool(self, kind: str) -> None:
         if kind == NUM:
@@ -194,7 +247,35 @@ class _Writer:
     def num(self, e: Expr) -> None:
         self.to_num(self.emit(e))
 
+    def var_test(self, e: Expr):
+        """(addr, index, negated) when ``e`` only tests a variable's value (x, x == k, not ...), else None."""
+        if self.subst and id(e) in self.subst:
+            return None
+        neg = False
+        if isinstance(e, Not):
+            if self.subst and id(e.arg) in self.subst:
+                return None
+            neg, e = True, e.arg
+        if isinstance(e, Ref):
+            t = self.tables.layer(e.layer)[e.index]
+            return (self.addr(e), t.true_index, neg) if t.kind == BOOL else None
+        if isinstance(e, Cmp) and e.op == "==" and isinstance(e.left, Ref) and isinstance(e.right, Const):
+            return self.addr(e.left), self._const_index(e.left, e.right.value), neg
+        return None
+
+    def _const_index(self, ref: Ref, v) -> int:
+        t = self.tables.layer(ref.layer)[ref.index]
+        k = t.index_of_value(v) if v is not UNDEF else -1
+        if t.kind == BOOL and not isinstance(v, bool) and is_numeric(v):
+            k = t.index_of_value(bool(v)) if v in (0, 1) else -1
+        return k
+
     def emit(self, e: Expr) -> str:
+        if self.subst:
+            i = self.subst.get(id(e))
+            if i is not None:
+                self.ins(OP_LOADP, i)
+                return NUM
         if isinstance(e, Const):
             v = e.value
             if v is UNDEF:
@@ -220,16 +301,26 @@ class _Writer:
             self.ins(OP_DEFINED, self.addr(e.ref), t.size)
             return BOOL
         if isinstance(e, Not):
+            vt = self.var_test(e)
+            if vt is not None:
+                self.ins(OP_VARN, vt[0], vt[1])
+                return BOOL
             self.bool(e.arg)
             self.ins(OP_NOT)
             return BOOL
         if isinstance(e, (And, Or)):
-            jump = OP_JF_KEEP if isinstance(e, And) else OP_JT_KEEP
-            self.bool(e.args[0])
+            is_and = isinstance(e, And)
+            jump = OP_JF_KEEP if is_and else OP_JT_KEEP
             holes = []
-            for a in e.args[1:]:
-                holes.append(self.ins(jump))
-                self.bool(a)
+            for a in e.args[:-1]:
+                vt = self.var_test(a)
+                if vt is None:
+                    self.bool(a)
+                    holes.append(self.ins(jump))
+                else:  # test and jump in one: push the decided value only when jumping
+                    fused = (OP_JFNV if vt[2] else OP_JFV) if is_and else (OP_JTNV if vt[2] else OP_JTV)
+                    holes.append(self.ins(fused, 0, vt[0], vt[1]))
+            self.bool(e.args[-1])
             for h in holes:
                 self.patch(h, self.pos())
             return BOOL
@@ -240,10 +331,35 @@ class _Writer:
             op = ARITH_OPS.get(e.op)
             if op is None:
                 raise Unsupported(f"unknown operator {e.op}")
-            self.num(e.args[0])
-            for a in e.args[1:]:
-                self.num(a)
-                self.ins(op)
+            args = e.args
+            k0 = _number(args[0])
+            if k0 is not None and len(args) > 1 and _number(args[1]) is None:
+                self.num(args[1])  # K op x: the same float as computed left to right
+                self.ins(ARITH_RK[e.op], self.const(k0))
+                rest = args[2:]
+            else:
+                run = 0
+                if op == OP_ADD:
+                    while run < len(args) and self._bool_ref(args[run]):
+                        run += 1
+                if run >= 2:  # a count of truth-valued variables, summed in order
+                    pairs = []
+                    for a in args[:run]:
+                        pairs += [self.addr(a), self.tables.layer(a.layer)[a.index].true_index]
+                    self.sums.append(self.ins(OP_SUMB, self.extra(pairs), run))
+                    rest = args[run:]
+                else:
+                    self.num(args[0])
+                    rest = args[1:]
+            for a in rest:
+                k = _number(a)
+                if k is not None:
+                    self.ins(ARITH_K[e.op], self.const(k))
+                elif op == OP_ADD and isinstance(a, Ref) and self.tables.layer(a.layer)[a.index].kind == BOOL:
+                    self.ins(OP_ADDB, self.addr(a), self.tables.layer(a.layer)[a.index].true_index)
+                else:
+                    self.num(a)
+                    self.ins(op)
             return NUM
         if isinstance(e, Neg):
             self.num(e.arg)
@@ -287,6 +403,10 @@ class _Writer:
             raise Unsupported(f"unknown function {e.fn}/{n}")
         raise Unsupported(f"not an expression: {e!r}")
 
+    def _bool_ref(self, e: Expr) -> bool:
+        return isinstance(e, Ref) and self.tables.layer(e.layer)[e.index].kind == BOOL and not (
+            self.subst and id(e) in self.subst)
+
     def _cmp(self, e: Cmp) -> None:
         op = e.op
         if isinstance(e.left, Ref) and isinstance(e.right, Const) and op in ("==", "!="):
@@ -306,7 +426,7 @@ class _Writer:
         if SYM in (kl, kr):
             if kl != kr:
                 if op == "==":  # a term never equals a number: neither side is evaluated
-                    del self.code[mark:]
+                    self.truncate(mark)
                     self.ins(OP_CONST, self.const(0.0))
                     return
                 right = self.code[left_end:]
@@ -314,6 +434,7 @@ class _Writer:
                 self.ins(OP_DEFK, KIND_CODES[kl])
                 shift = len(self.code) - left_end
                 self.code += _relocate(right, shift, HEADER + left_end)
+                self.sums = [q + shift if q >= left_end else q for q in self.sums]
                 self.ins(OP_DEFK, KIND_CODES[kr])
                 self.ins(OP_AND2)
                 return
@@ -324,10 +445,47 @@ class _Writer:
         if kl == BOOL and kr == BOOL:
             self.ins(CMP_OPS[op])
             return
+        k = _number(e.right)
+        if k is not None:  # x op K
+            self.truncate(left_end)
+            self.ins(CMP_K[op], self.const(k))
+            return
         self.ins(OP_NEN if op == "!=" else CMP_OPS[op])
 
 
-_JUMPS = (OP_JF_KEEP, OP_JT_KEEP, OP_JF, OP_JMP)
+_JUMPS = (OP_JF_KEEP, OP_JT_KEEP, OP_JF, OP_JMP, OP_JFV, OP_JFNV, OP_JTV, OP_JTNV)
+
+
+def _number(e: Expr) -> float | None:
+    """The float of a constant number or truth value (None for anything else)."""
+    if isinstance(e, Const) and e.value is not UNDEF and (isinstance(e.value, bool) or is_numeric(e.value)):
+        return float(e.value)
+    return None
+
+
+SHARE_LIMIT = 4000  # nodes of a probability searched for the earlier ones (beyond, no sharing)
+
+
+def _shared(e: Expr, earlier: tuple) -> dict[int, int]:
+    """Nodes of ``e`` equal to one of the ``earlier`` expressions (not constants or bare variables): id -> index."""
+    wanted = [(i, x) for i, x in enumerate(earlier) if not isinstance(x, (Const, Ref))]
+    if not wanted:
+        return {}
+    out: dict[int, int] = {}
+    stack = [e]
+    seen = 0
+    while stack:
+        node = stack.pop()
+        seen += 1
+        if seen > SHARE_LIMIT:
+            return {}
+        for i, x in wanted:
+            if node is x or (type(node) is type(x) and node == x):
+                out[id(node)] = i
+                break
+        else:
+            stack.extend(node.children())
+    return out
 
 
 def _relocate(code: list[int], shift: int, origin: int) -> list[int]:
@@ -379,9 +537,9 @@ def translate(model: Model, tables: Tables | None = None) -> Program:
                     if p > 0:
                         outs += [k, w.const(p)]
                         n += 1
-                rules += [cond, RULE_CONST, n, off]
+                rules += [cond, RULE_CONST, n, off] + w.test(cond)
                 continue
-            for o in rule.dist.outcomes:
+            for oi, o in enumerate(rule.dist.outcomes):
                 if isinstance(o.value, Const):
                     k = t.index_of_value(o.value.value)
                     if k < 0:
@@ -391,8 +549,8 @@ def translate(model: Model, tables: Tables | None = None) -> Program:
                     v = w.expression(o.value, "any")
                     vk = w.kind_of(o.value)
                     row = _value_mode(w, t, vk) + [v]
-                outs += row + [w.expression(o.prob, "num")]
-            rules += [cond, RULE_COMPUTED, len(rule.dist.outcomes), off]
+                outs += row + [w.expression(o.prob, "num", tuple(x.prob for x in rule.dist.outcomes[:oi]))]
+            rules += [cond, RULE_COMPUTED, len(rule.dist.outcomes), off] + w.test(cond)
         d = cpd.default
         kind = _DEFAULTS[d.kind]
         arg = 0
@@ -410,7 +568,8 @@ def translate(model: Model, tables: Tables | None = None) -> Program:
     def reward_rows(reward: Reward) -> list[int]:
         row = [MODE_ADDITIVE if reward.mode is RewardMode.ADDITIVE else MODE_FIRST, len(reward.terms)]
         for t in reward.terms:
-            row += [w.expression(t.condition, "bool"), w.expression(t.value, "num")]
+            c, v = w.expression(t.condition, "bool"), w.expression(t.value, "num")
+            row += [c, v] + w.test(c) + w.shortcut(v)
         return row
 
     rew = reward_rows(model.reward)
@@ -432,6 +591,8 @@ def translate(model: Model, tables: Tables | None = None) -> Program:
     I[H_K], I[H_STACK] = K, w.longest + 1
     I[H_EXPRS], I[H_CPDS], I[H_PRE], I[H_TERM] = exprs_off, cpds_off, pre_off, term
     I[H_REW], I[H_TREW], I[H_NVALS] = rew_off, trew_off, 2 * ns + ni + na + 1
+    for q in w.sums:  # their tables sit in the extra section
+        w.code[q + 1] += extra_off
     I[HEADER:code_end] = w.code
     I[extra_off:exprs_off] = w.I_extra
     if w.exprs:

@@ -27,137 +27,222 @@ DEFAULT = {DEFAULT}
 
 
 @_jit
-def _eval(I, F, e, vals, st):
-    """The value of expression e on the row vals (a truth value as 0/1)."""
+def _eval(I, F, e, vals, st, pb):
+    """The value of expression e on the row vals (a truth value as 0/1); pb: the rule's probabilities so far.
+
+    The top of the stack is kept in acc, the rest in st[:sp].
+    """
     q = I[H_EXPRS] + 2 * e
     p = I[q]
     end = I[q + 1]
-    sp = -1
+    sp = 0
+    acc = 0.0
     while p < end:
         op = I[p]
-        if op == {OP_EQK}:
+        if op == {OP_BOOLREF}:
+            st[sp] = acc
             sp += 1
-            st[sp] = 1.0 if vals[I[p + 1]] == I[p + 2] else 0.0
-        elif op == {OP_BOOLREF}:
+            acc = 1.0 if vals[I[p + 1]] == I[p + 2] else 0.0
+        elif op == {OP_EQK}:
+            st[sp] = acc
             sp += 1
-            st[sp] = 1.0 if vals[I[p + 1]] == I[p + 2] else 0.0
+            acc = 1.0 if vals[I[p + 1]] == I[p + 2] else 0.0
         elif op == {OP_CONST}:
+            st[sp] = acc
             sp += 1
-            st[sp] = F[I[p + 1]]
+            acc = F[I[p + 1]]
+        elif op == {OP_JFV}:
+            if vals[I[p + 2]] != I[p + 3]:
+                st[sp] = acc
+                sp += 1
+                acc = 0.0
+                p = I[p + 1]
+                continue
+        elif op == {OP_SUMB}:
+            st[sp] = acc
+            sp += 1
+            t = I[p + 1]
+            acc = 1.0 if vals[I[t]] == I[t + 1] else 0.0
+            for i in range(1, I[p + 2]):
+                if vals[I[t + 2 * i]] == I[t + 2 * i + 1]:
+                    acc = acc + 1.0
+                else:
+                    acc = acc + 0.0
+        elif op == {OP_VARN}:
+            st[sp] = acc
+            sp += 1
+            acc = 1.0 if vals[I[p + 1]] != I[p + 2] else 0.0
+        elif op == {OP_JFNV}:
+            if vals[I[p + 2]] == I[p + 3]:
+                st[sp] = acc
+                sp += 1
+                acc = 0.0
+                p = I[p + 1]
+                continue
+        elif op == {OP_JTV}:
+            if vals[I[p + 2]] == I[p + 3]:
+                st[sp] = acc
+                sp += 1
+                acc = 1.0
+                p = I[p + 1]
+                continue
+        elif op == {OP_JTNV}:
+            if vals[I[p + 2]] != I[p + 3]:
+                st[sp] = acc
+                sp += 1
+                acc = 1.0
+                p = I[p + 1]
+                continue
+        elif op == {OP_ADDB}:
+            if vals[I[p + 1]] == I[p + 2]:
+                acc = acc + 1.0
+            else:
+                acc = acc + 0.0
+        elif op == {OP_ADDK}:
+            acc = acc + F[I[p + 1]]
+        elif op == {OP_MULK}:
+            acc = acc * F[I[p + 1]]
         elif op == {OP_CODEREF}:
+            st[sp] = acc
             sp += 1
-            st[sp] = F[I[p + 2] + vals[I[p + 1]]]
+            acc = F[I[p + 2] + vals[I[p + 1]]]
         elif op == {OP_JF_KEEP}:
-            if st[sp] == 0.0:
+            if acc == 0.0:
                 p = I[p + 1]
                 continue
             sp -= 1
+            acc = st[sp]
         elif op == {OP_JT_KEEP}:
-            if st[sp] != 0.0:
+            if acc != 0.0:
                 p = I[p + 1]
                 continue
             sp -= 1
-        elif op == {OP_NEK}:
-            v = vals[I[p + 1]]
-            sp += 1
-            st[sp] = 1.0 if (v != I[p + 2] and v != I[p + 3]) else 0.0
-        elif op == {OP_NOT}:
-            st[sp] = 1.0 if st[sp] == 0.0 else 0.0
+            acc = st[sp]
         elif op == {OP_ADD}:
             sp -= 1
-            st[sp] = st[sp] + st[sp + 1]
+            acc = st[sp] + acc
         elif op == {OP_MUL}:
             sp -= 1
-            st[sp] = st[sp] * st[sp + 1]
+            acc = st[sp] * acc
+        elif op == {OP_DIVK}:
+            acc = acc / F[I[p + 1]]
+        elif op == {OP_LOADP}:
+            st[sp] = acc
+            sp += 1
+            acc = pb[I[p + 1]]
+        elif op == {OP_NEK}:
+            v = vals[I[p + 1]]
+            st[sp] = acc
+            sp += 1
+            acc = 1.0 if (v != I[p + 2] and v != I[p + 3]) else 0.0
+        elif op == {OP_NOT}:
+            acc = 1.0 if acc == 0.0 else 0.0
         elif op == {OP_SUB}:
             sp -= 1
-            st[sp] = st[sp] - st[sp + 1]
+            acc = st[sp] - acc
+        elif op == {OP_SUBK}:
+            acc = acc - F[I[p + 1]]
+        elif op == {OP_RSUBK}:
+            acc = F[I[p + 1]] - acc
+        elif op == {OP_LTK}:
+            acc = 1.0 if acc < F[I[p + 1]] else 0.0
+        elif op == {OP_LEK}:
+            acc = 1.0 if acc <= F[I[p + 1]] else 0.0
+        elif op == {OP_GTK}:
+            acc = 1.0 if acc > F[I[p + 1]] else 0.0
+        elif op == {OP_GEK}:
+            acc = 1.0 if acc >= F[I[p + 1]] else 0.0
+        elif op == {OP_EQF}:
+            acc = 1.0 if acc == F[I[p + 1]] else 0.0
+        elif op == {OP_NENK}:
+            y = F[I[p + 1]]
+            acc = 1.0 if (acc != y and acc == acc and y == y) else 0.0
         elif op == {OP_LT}:
             sp -= 1
-            st[sp] = 1.0 if st[sp] < st[sp + 1] else 0.0
+            acc = 1.0 if st[sp] < acc else 0.0
         elif op == {OP_LE}:
             sp -= 1
-            st[sp] = 1.0 if st[sp] <= st[sp + 1] else 0.0
+            acc = 1.0 if st[sp] <= acc else 0.0
         elif op == {OP_GT}:
             sp -= 1
-            st[sp] = 1.0 if st[sp] > st[sp + 1] else 0.0
+            acc = 1.0 if st[sp] > acc else 0.0
         elif op == {OP_GE}:
             sp -= 1
-            st[sp] = 1.0 if st[sp] >= st[sp + 1] else 0.0
+            acc = 1.0 if st[sp] >= acc else 0.0
         elif op == {OP_EQ}:
             sp -= 1
-            st[sp] = 1.0 if st[sp] == st[sp + 1] else 0.0
+            acc = 1.0 if st[sp] == acc else 0.0
         elif op == {OP_NEN}:
             sp -= 1
             x = st[sp]
-            y = st[sp + 1]
-            st[sp] = 1.0 if (x != y and x == x and y == y) else 0.0
+            acc = 1.0 if (x != acc and x == x and acc == acc) else 0.0
         elif op == {OP_NE}:
             sp -= 1
-            st[sp] = 1.0 if st[sp] != st[sp + 1] else 0.0
+            acc = 1.0 if st[sp] != acc else 0.0
         elif op == {OP_JF}:
+            t = acc
             sp -= 1
-            if st[sp + 1] == 0.0:
+            acc = st[sp]
+            if t == 0.0:
                 p = I[p + 1]
                 continue
         elif op == {OP_JMP}:
             p = I[p + 1]
             continue
         elif op == {OP_TRUTH}:
-            x = st[sp]
-            st[sp] = 1.0 if (x == x and x != 0.0) else 0.0
+            acc = 1.0 if (acc == acc and acc != 0.0) else 0.0
         elif op == {OP_DEFINED}:
+            st[sp] = acc
             sp += 1
-            st[sp] = 1.0 if vals[I[p + 1]] != I[p + 2] else 0.0
+            acc = 1.0 if vals[I[p + 1]] != I[p + 2] else 0.0
         elif op == {OP_SYMEQ}:
             sp -= 1
             x = st[sp]
-            y = st[sp + 1]
-            st[sp] = 1.0 if (x == y and x >= 0 and y >= 0) else 0.0
+            acc = 1.0 if (x == acc and x >= 0 and acc >= 0) else 0.0
         elif op == {OP_SYMNE}:
             sp -= 1
             x = st[sp]
-            y = st[sp + 1]
-            st[sp] = 1.0 if (x != y and x >= 0 and y >= 0) else 0.0
+            acc = 1.0 if (x != acc and x >= 0 and acc >= 0) else 0.0
         elif op == {OP_DEFK}:
-            x = st[sp]
             k = I[p + 1]
             if k == 0:
-                st[sp] = 1.0
+                acc = 1.0
             elif k == 1:
-                st[sp] = 1.0 if x == x else 0.0
+                acc = 1.0 if acc == acc else 0.0
             else:
-                st[sp] = 1.0 if x >= 0 else 0.0
+                acc = 1.0 if acc >= 0 else 0.0
         elif op == {OP_AND2}:
             sp -= 1
-            st[sp] = 1.0 if (st[sp] != 0.0 and st[sp + 1] != 0.0) else 0.0
+            acc = 1.0 if (st[sp] != 0.0 and acc != 0.0) else 0.0
         elif op == {OP_DIV}:
             sp -= 1
-            st[sp] = st[sp] / st[sp + 1]
+            acc = st[sp] / acc
+        elif op == {OP_RDIVK}:
+            acc = F[I[p + 1]] / acc
         elif op == {OP_NEG}:
-            st[sp] = -st[sp]
+            acc = -acc
         elif op == {OP_CALL1}:
-            st[sp] = _call1(I[p + 1], st[sp])
+            acc = _call1(I[p + 1], acc)
         elif op == {OP_MIN}:
             sp -= 1
-            st[sp] = np.minimum(st[sp], st[sp + 1])
+            acc = np.minimum(st[sp], acc)
         elif op == {OP_MAX}:
             sp -= 1
-            st[sp] = np.maximum(st[sp], st[sp + 1])
+            acc = np.maximum(st[sp], acc)
         elif op == {OP_POW}:
             sp -= 1
-            st[sp] = np.power(st[sp], st[sp + 1])
+            acc = np.power(st[sp], acc)
         elif op == {OP_MOD}:
             sp -= 1
-            st[sp] = np.mod(st[sp], st[sp + 1])
+            acc = np.mod(st[sp], acc)
         elif op == {OP_FDIV}:
             sp -= 1
-            st[sp] = np.floor_divide(st[sp], st[sp + 1])
+            acc = np.floor_divide(st[sp], acc)
         elif op == {OP_LOGB}:
             sp -= 1
-            st[sp] = np.log(st[sp]) / np.log(st[sp + 1])
+            acc = np.log(st[sp]) / np.log(acc)
         p += 4
-    return st[sp]
+    return acc
 
 
 @_jit
@@ -197,7 +282,7 @@ def _call1(fn, x):
     return np.tanh(x)
 
 
-@_jit
+@_inline
 def _finish(ok, op, n):
     """Check n computed outcomes (as the interpreter does) and keep those of positive probability."""
     tot = 0.0
@@ -219,7 +304,7 @@ def _finish(ok, op, n):
     return m
 
 
-@_jit
+@_inline
 def _index(I, F, mode, a, b, v):
     """The domain index of a computed value (-1 outside the domain)."""
     if mode == {VAL_SYM}:
@@ -244,7 +329,16 @@ def _dist(I, F, pos, vals, ok, op, st):
     first = I[c]
     for i in range(I[c + 1]):
         q = first + {RULE_WIDTH} * i
-        if _eval(I, F, I[q], vals, st) != 0.0:
+        t = I[q + 4]
+        if t == {TEST_VAR}:
+            hit = vals[I[q + 5]] == I[q + 6]
+        elif t == {TEST_NVAR}:
+            hit = vals[I[q + 5]] != I[q + 6]
+        elif t == {TEST_CONST}:
+            hit = I[q + 5] != 0
+        else:
+            hit = _eval(I, F, I[q], vals, st, st) != 0.0
+        if hit:
             n = I[q + 2]
             o = I[q + 3]
             if I[q + 1] == {RULE_CONST}:
@@ -258,8 +352,8 @@ def _dist(I, F, pos, vals, ok, op, st):
                 if mode == {VAL_CONST}:
                     ok[j] = I[w + 1]
                 else:
-                    ok[j] = _index(I, F, mode, I[w + 1], I[w + 2], _eval(I, F, I[w + 3], vals, st))
-                op[j] = _eval(I, F, I[w + 4], vals, st)
+                    ok[j] = _index(I, F, mode, I[w + 1], I[w + 2], _eval(I, F, I[w + 3], vals, st, op))
+                op[j] = _eval(I, F, I[w + 4], vals, st, op)
             return _finish(ok, op, n)
     kind = I[c + 2]
     if kind == {DEF_PERSIST}:
@@ -277,16 +371,28 @@ def _reward(I, F, off, vals, st):
     first = I[off] == {MODE_FIRST}
     total = 0.0
     for i in range(I[off + 1]):
-        q = off + 2 + 2 * i
-        if _eval(I, F, I[q], vals, st) != 0.0:
-            v = _eval(I, F, I[q + 1], vals, st)
+        q = off + 2 + {TERM_WIDTH} * i
+        t = I[q + 2]
+        if t == {TEST_VAR}:
+            hit = vals[I[q + 3]] == I[q + 4]
+        elif t == {TEST_NVAR}:
+            hit = vals[I[q + 3]] != I[q + 4]
+        elif t == {TEST_CONST}:
+            hit = I[q + 3] != 0
+        else:
+            hit = _eval(I, F, I[q], vals, st, st) != 0.0
+        if hit:
+            if I[q + 5] == 1:
+                v = F[I[q + 6]]
+            else:
+                v = _eval(I, F, I[q + 1], vals, st, st)
             if first:
                 return v
             total += v
     return total
 
 
-@_jit
+@_inline
 def _pick(ok, op, c, u):
     tot = 0.0
     for i in range(c):
@@ -317,7 +423,7 @@ def _step(I, F, vals, u, ok, op, st):
     return True, _reward(I, F, I[H_REW], vals, st)
 
 
-@_jit
+@_inline
 def _set_row(I, vals, cur, act):
     ns = I[H_NS]
     for j in range(ns):
@@ -373,7 +479,7 @@ def step_rows(I, F, K, S, states, actions, assign, u, nxt_out, itm_out, rew_out)
 def _applicable(I, F, vals, out, st):
     pre = I[H_PRE]
     for a in range(out.size):
-        out[a] = _eval(I, F, I[pre + a], vals, st) != 0.0
+        out[a] = _eval(I, F, I[pre + a], vals, st, st) != 0.0
 
 
 @_jit
@@ -404,7 +510,7 @@ def terminal_rows(I, F, S, states, term, trew):
     for r in range(states.shape[0]):
         for j in range(I[H_NS]):
             vals[j] = states[r, j]
-        t = _eval(I, F, I[H_TERM], vals, st) != 0.0
+        t = _eval(I, F, I[H_TERM], vals, st, st) != 0.0
         term[r] = t
         if t:
             trew[r] = _reward(I, F, I[H_TREW], vals, st)
