@@ -90,9 +90,10 @@ class Kernel:
         self.jit_time = 0.0
         if engine_name == "vm":  # the model as tables for the evaluator compiled once per machine
             program = translate(model, tables)
+            columns = translate(model, tables, columns=True)
             self.codegen_time = time.perf_counter() - t0
             t1 = time.perf_counter()
-            self.module = VmModule(program, self.assign)
+            self.module = VmModule(program, self.assign, columns=columns)
             self.jit_time = time.perf_counter() - t1
             self.n_interm, self.n_next = program.n_interm, program.n_next
             self.max_outcomes = program.max_outcomes

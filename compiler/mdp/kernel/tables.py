@@ -45,9 +45,11 @@ from .codegen import Unsupported
  OP_DIVK, OP_LOADP, OP_NEK, OP_NOT, OP_SUB, OP_SUBK, OP_RSUBK, OP_LTK, OP_LEK, OP_GTK, OP_GEK, OP_EQF, OP_NENK,
  OP_LT, OP_LE, OP_GT, OP_GE, OP_EQ, OP_NEN, OP_NE, OP_JF, OP_JMP, OP_TRUTH, OP_DEFINED, OP_SYMEQ, OP_SYMNE,
  OP_DEFK, OP_AND2, OP_DIV, OP_RDIVK, OP_NEG, OP_CALL1, OP_MIN, OP_MAX, OP_POW, OP_MOD, OP_FDIV, OP_LOGB,
- OP_VARN, OP_JFV, OP_JFNV, OP_JTV, OP_JTNV, OP_SUMB) = range(55)
+ OP_VARN, OP_JFV, OP_JFNV, OP_JTV, OP_JTNV, OP_SUMB, OP_OR2, OP_SELECT) = range(57)
 # VARN: a variable has not the value (not (x == k)); JFV/JFNV/JTV/JTNV (target, addr, k): an operand of
-# and/or that tests a variable, fused with its jump; SUMB (table, n): a sum of truth-valued variables
+# and/or that tests a variable, fused with its jump; SUMB (table, n): a sum of truth-valued variables.
+# The column form (``columns``: one instruction over many rows, :func:`.vm.vstep_rows`) has no jumps: and/or
+# evaluate every operand (AND2, OR2), if-then-else both branches (SELECT: cond, then, else)
 
 UNARY_CODES = {name: i for i, name in enumerate((
     "exp", "ln", "sqrt", "abs", "sgn", "floor", "ceil", "round", "sin", "cos", "tan", "asin", "acos", "atan",
@@ -106,7 +108,9 @@ def addr(layer: Layer, index: int, ns: int, ni: int) -> int:
 class _Writer:
     """Expressions to bytecode, each once (by identity: a model's nodes are shared)."""
 
-    def __init__(self, tables: Tables, ns: int, ni: int):
+    def __init__(self, tables: Tables, ns: int, ni: int, columns: bool = False):
+        self.columns = columns
+        self.depth = 1  # the column form: the deepest stack of an expression
         self.tables = tables
         self.ns, self.ni = ns, ni
         self.code: list[int] = []
@@ -195,6 +199,8 @@ class _Writer:
             self.to_num(kind)
         end = self.pos()
         self.longest = max(self.longest, (end - start) // 4 + 1)
+        if self.columns:
+            self.depth = max(self.depth, _depth(self.code[start - HEADER:end - HEADER]))
         eid = len(self.exprs)
         self.exprs.append((start, end))
         self._memo[key] = (eid, kind)
@@ -308,6 +314,12 @@ class _Writer:
             self.bool(e.arg)
             self.ins(OP_NOT)
             return BOOL
+        if isinstance(e, (And, Or)) and self.columns:
+            self.bool(e.args[0])
+            for a in e.args[1:]:
+                self.bool(a)
+                self.ins(OP_AND2 if isinstance(e, And) else OP_OR2)
+            return BOOL
         if isinstance(e, (And, Or)):
             is_and = isinstance(e, And)
             jump = OP_JF_KEEP if is_and else OP_JT_KEEP
@@ -365,6 +377,16 @@ class _Writer:
             self.num(e.arg)
             self.ins(OP_NEG)
             return NUM
+        if isinstance(e, Ite) and self.columns:
+            self.bool(e.cond)
+            kt = self.emit(e.then_)
+            kf = self.emit(e.else_)
+            self.ins(OP_SELECT)
+            if kt != kf:
+                if SYM in (kt, kf):
+                    raise Unsupported("if-then-else mixes a term with a number")
+                return NUM
+            return kt
         if isinstance(e, Ite):
             self.bool(e.cond)
             hole = self.ins(OP_JF)
@@ -456,6 +478,28 @@ class _Writer:
 _JUMPS = (OP_JF_KEEP, OP_JT_KEEP, OP_JF, OP_JMP, OP_JFV, OP_JFNV, OP_JTV, OP_JTNV)
 
 
+_PUSH = {OP_BOOLREF, OP_EQK, OP_CONST, OP_CODEREF, OP_LOADP, OP_NEK, OP_DEFINED, OP_VARN, OP_SUMB}
+_POP1 = {OP_ADD, OP_MUL, OP_SUB, OP_LT, OP_LE, OP_GT, OP_GE, OP_EQ, OP_NEN, OP_NE, OP_SYMEQ, OP_SYMNE, OP_AND2,
+         OP_OR2, OP_DIV, OP_MIN, OP_MAX, OP_POW, OP_MOD, OP_FDIV, OP_LOGB}
+
+
+def _depth(code: list[int]) -> int:
+    """The deepest stack of jump-free code."""
+    d = best = 0
+    for p in range(0, len(code), 4):
+        op = code[p]
+        if op in _PUSH:
+            d += 1
+        elif op in _POP1:
+            d -= 1
+        elif op == OP_SELECT:
+            d -= 2
+        elif op in _JUMPS:
+            raise AssertionError("the column form has no jumps")
+        best = max(best, d)
+    return best
+
+
 def _number(e: Expr) -> float | None:
     """The float of a constant number or truth value (None for anything else)."""
     if isinstance(e, Const) and e.value is not UNDEF and (isinstance(e.value, bool) or is_numeric(e.value)):
@@ -505,12 +549,15 @@ def _reads_branches(reward: Reward) -> bool:
     return False
 
 
-def translate(model: Model, tables: Tables | None = None) -> Program:
-    """The tables of ``model`` (raises :class:`Unsupported` where the code generator does)."""
+def translate(model: Model, tables: Tables | None = None, columns: bool = False) -> Program:
+    """The tables of ``model`` (raises :class:`Unsupported` where the code generator does).
+
+    ``columns``: the jump-free form the batched step runs over many rows at once.
+    """
     tables = tables or Tables(model)
     ns, ni = len(model.state_vars), len(model.interm_vars)
     na, nact = len(model.action_vars), len(model.actions)
-    w = _Writer(tables, ns, ni)
+    w = _Writer(tables, ns, ni, columns)
     doms = [v.domain for v in model.action_vars]
 
     # decision lists, interm first: rules (int rows), outcomes; then the per-variable header
@@ -588,7 +635,7 @@ def translate(model: Model, tables: Tables | None = None) -> Program:
     size = trew_off + len(trew)
     I = np.zeros(size, dtype=np.int64)
     I[H_NS], I[H_NI], I[H_NA], I[H_NACT] = ns, ni, na, nact
-    I[H_K], I[H_STACK] = K, w.longest + 1
+    I[H_K], I[H_STACK] = K, (w.depth if columns else w.longest) + 1
     I[H_EXPRS], I[H_CPDS], I[H_PRE], I[H_TERM] = exprs_off, cpds_off, pre_off, term
     I[H_REW], I[H_TREW], I[H_NVALS] = rew_off, trew_off, 2 * ns + ni + na + 1
     for q in w.sums:  # their tables sit in the extra section

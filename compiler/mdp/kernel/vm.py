@@ -21,6 +21,438 @@ from .codegen import DEFAULT, ERR_DOMAIN, ERR_NORULE, ERR_PROB, ERR_SUM
 from .drivers import ERROR, FULL, OK, TOO_MANY
 from .load import load
 
+VSOURCE = '''
+
+# --- the column form: one instruction over a chunk of rows (the batched step) -------------
+
+
+@_jit
+def _veval(I, F, e, vals, st, pb, n):
+    """Expression e (jump-free code) over rows 0..n-1 of vals (NVALS, R): its values in st[0, :n]."""
+    q = I[H_EXPRS] + 2 * e
+    p = I[q]
+    end = I[q + 1]
+    sp = -1
+    while p < end:
+        op = I[p]
+        a = I[p + 1]
+        b = I[p + 2]
+        if op == {OP_BOOLREF} or op == {OP_EQK}:
+            sp += 1
+            col = vals[a]
+            out = st[sp]
+            for r in range(n):
+                out[r] = 1.0 if col[r] == b else 0.0
+        elif op == {OP_CONST}:
+            sp += 1
+            v = F[a]
+            out = st[sp]
+            for r in range(n):
+                out[r] = v
+        elif op == {OP_ADDB}:
+            col = vals[a]
+            out = st[sp]
+            for r in range(n):
+                out[r] = out[r] + (1.0 if col[r] == b else 0.0)
+        elif op == {OP_SUMB}:
+            sp += 1
+            out = st[sp]
+            col = vals[I[a]]
+            k = I[a + 1]
+            for r in range(n):
+                out[r] = 1.0 if col[r] == k else 0.0
+            for i in range(1, b):
+                col = vals[I[a + 2 * i]]
+                k = I[a + 2 * i + 1]
+                for r in range(n):
+                    out[r] = out[r] + (1.0 if col[r] == k else 0.0)
+        elif op == {OP_ADDK}:
+            v = F[a]
+            out = st[sp]
+            for r in range(n):
+                out[r] = out[r] + v
+        elif op == {OP_MULK}:
+            v = F[a]
+            out = st[sp]
+            for r in range(n):
+                out[r] = out[r] * v
+        elif op == {OP_DIVK}:
+            v = F[a]
+            out = st[sp]
+            for r in range(n):
+                out[r] = out[r] / v
+        elif op == {OP_SUBK}:
+            v = F[a]
+            out = st[sp]
+            for r in range(n):
+                out[r] = out[r] - v
+        elif op == {OP_RSUBK}:
+            v = F[a]
+            out = st[sp]
+            for r in range(n):
+                out[r] = v - out[r]
+        elif op == {OP_RDIVK}:
+            v = F[a]
+            out = st[sp]
+            for r in range(n):
+                out[r] = v / out[r]
+        elif op == {OP_CODEREF}:
+            sp += 1
+            col = vals[a]
+            out = st[sp]
+            for r in range(n):
+                out[r] = F[b + col[r]]
+        elif op == {OP_LOADP}:
+            sp += 1
+            src = pb[a]
+            out = st[sp]
+            for r in range(n):
+                out[r] = src[r]
+        elif op == {OP_VARN}:
+            sp += 1
+            col = vals[a]
+            out = st[sp]
+            for r in range(n):
+                out[r] = 1.0 if col[r] != b else 0.0
+        elif op == {OP_NEK}:
+            sp += 1
+            c = I[p + 3]
+            col = vals[a]
+            out = st[sp]
+            for r in range(n):
+                v = col[r]
+                out[r] = 1.0 if (v != b and v != c) else 0.0
+        elif op == {OP_DEFINED}:
+            sp += 1
+            col = vals[a]
+            out = st[sp]
+            for r in range(n):
+                out[r] = 1.0 if col[r] != b else 0.0
+        elif op == {OP_NOT}:
+            out = st[sp]
+            for r in range(n):
+                out[r] = 1.0 if out[r] == 0.0 else 0.0
+        elif op == {OP_TRUTH}:
+            out = st[sp]
+            for r in range(n):
+                x = out[r]
+                out[r] = 1.0 if (x == x and x != 0.0) else 0.0
+        elif op == {OP_NEG}:
+            out = st[sp]
+            for r in range(n):
+                out[r] = -out[r]
+        elif op == {OP_CALL1}:
+            out = st[sp]
+            for r in range(n):
+                out[r] = _call1(a, out[r])
+        elif op == {OP_DEFK}:
+            out = st[sp]
+            for r in range(n):
+                x = out[r]
+                if a == 0:
+                    out[r] = 1.0
+                elif a == 1:
+                    out[r] = 1.0 if x == x else 0.0
+                else:
+                    out[r] = 1.0 if x >= 0 else 0.0
+        elif op == {OP_LTK} or op == {OP_LEK} or op == {OP_GTK} or op == {OP_GEK} or op == {OP_EQF} or op == {OP_NENK}:
+            y = F[a]
+            out = st[sp]
+            for r in range(n):
+                x = out[r]
+                if op == {OP_LTK}:
+                    t = x < y
+                elif op == {OP_LEK}:
+                    t = x <= y
+                elif op == {OP_GTK}:
+                    t = x > y
+                elif op == {OP_GEK}:
+                    t = x >= y
+                elif op == {OP_EQF}:
+                    t = x == y
+                else:
+                    t = x != y and x == x and y == y
+                out[r] = 1.0 if t else 0.0
+        elif op == {OP_SELECT}:
+            c = st[sp - 2]
+            t = st[sp - 1]
+            f = st[sp]
+            for r in range(n):
+                c[r] = t[r] if c[r] != 0.0 else f[r]
+            sp -= 2
+        else:  # a binary operation: st[sp - 1] op st[sp]
+            x = st[sp - 1]
+            y = st[sp]
+            sp -= 1
+            if op == {OP_ADD}:
+                for r in range(n):
+                    x[r] = x[r] + y[r]
+            elif op == {OP_MUL}:
+                for r in range(n):
+                    x[r] = x[r] * y[r]
+            elif op == {OP_SUB}:
+                for r in range(n):
+                    x[r] = x[r] - y[r]
+            elif op == {OP_DIV}:
+                for r in range(n):
+                    x[r] = x[r] / y[r]
+            elif op == {OP_AND2}:
+                for r in range(n):
+                    x[r] = 1.0 if (x[r] != 0.0 and y[r] != 0.0) else 0.0
+            elif op == {OP_OR2}:
+                for r in range(n):
+                    x[r] = 1.0 if (x[r] != 0.0 or y[r] != 0.0) else 0.0
+            else:
+                for r in range(n):
+                    x[r] = _binary(op, x[r], y[r])
+        p += 4
+
+
+@_jit
+def _binary(op, x, y):
+    if op == {OP_LT}:
+        return 1.0 if x < y else 0.0
+    if op == {OP_LE}:
+        return 1.0 if x <= y else 0.0
+    if op == {OP_GT}:
+        return 1.0 if x > y else 0.0
+    if op == {OP_GE}:
+        return 1.0 if x >= y else 0.0
+    if op == {OP_EQ}:
+        return 1.0 if x == y else 0.0
+    if op == {OP_NEN}:
+        return 1.0 if (x != y and x == x and y == y) else 0.0
+    if op == {OP_NE}:
+        return 1.0 if x != y else 0.0
+    if op == {OP_SYMEQ}:
+        return 1.0 if (x == y and x >= 0 and y >= 0) else 0.0
+    if op == {OP_SYMNE}:
+        return 1.0 if (x != y and x >= 0 and y >= 0) else 0.0
+    if op == {OP_MIN}:
+        return np.minimum(x, y)
+    if op == {OP_MAX}:
+        return np.maximum(x, y)
+    if op == {OP_POW}:
+        return np.power(x, y)
+    if op == {OP_MOD}:
+        return np.mod(x, y)
+    if op == {OP_FDIV}:
+        return np.floor_divide(x, y)
+    return np.log(x) / np.log(y)
+
+
+@_jit
+def _vtest(I, F, q, e, vals, st, n, todo, hit):
+    """Rows (among todo) whose condition holds into hit; whether any does. q: the test's (kind, a, b)."""
+    t = I[q]
+    a = I[q + 1]
+    b = I[q + 2]
+    anyhit = False
+    if t == {TEST_CONST}:
+        for r in range(n):
+            hit[r] = todo[r] and a != 0
+            anyhit = anyhit or hit[r]
+        return anyhit
+    if t == {TEST_VAR} or t == {TEST_NVAR}:
+        col = vals[a]
+        eq = t == {TEST_VAR}
+        for r in range(n):
+            h = todo[r] and ((col[r] == b) == eq)
+            hit[r] = h
+            anyhit = anyhit or h
+        return anyhit
+    _veval(I, F, e, vals, st, st, n)
+    res = st[0]
+    for r in range(n):
+        h = todo[r] and res[r] != 0.0
+        hit[r] = h
+        anyhit = anyhit or h
+    return anyhit
+
+
+@_jit
+def _vdist(I, F, pos, vals, st, n, todo, hit, tk, tp, ok, op, cnt):
+    """Outcomes of variable pos over rows 0..n-1 into ok/op (K, R) and cnt; -1, or a row in error."""
+    c = I[H_CPDS] + {CPD_WIDTH} * pos
+    first = I[c]
+    for r in range(n):
+        todo[r] = True
+    left = n
+    for i in range(I[c + 1]):
+        if left == 0:
+            break
+        q = first + {RULE_WIDTH} * i
+        if not _vtest(I, F, q + 4, I[q], vals, st, n, todo, hit):
+            continue
+        nout = I[q + 2]
+        o = I[q + 3]
+        if I[q + 1] == {RULE_CONST}:
+            for r in range(n):
+                if hit[r]:
+                    if nout == 0:
+                        return r
+                    for j in range(nout):
+                        ok[j, r] = I[o + 2 * j]
+                        op[j, r] = F[I[o + 2 * j + 1]]
+                    cnt[r] = nout
+                    todo[r] = False
+                    left -= 1
+            continue
+        for j in range(nout):
+            w = o + {OUT_WIDTH} * j
+            mode = I[w]
+            kr = tk[j]
+            if mode == {VAL_CONST}:
+                k = I[w + 1]
+                for r in range(n):
+                    kr[r] = k
+            else:
+                _veval(I, F, I[w + 3], vals, st, tp, n)
+                res = st[0]
+                a = I[w + 1]
+                b = I[w + 2]
+                for r in range(n):
+                    if hit[r]:
+                        kr[r] = _index(I, F, mode, a, b, res[r])
+            _veval(I, F, I[w + 4], vals, st, tp, n)
+            res = st[0]
+            pr = tp[j]
+            for r in range(n):
+                pr[r] = res[r]
+        for r in range(n):
+            if not hit[r]:
+                continue
+            tot = 0.0
+            for j in range(nout):
+                pj = tp[j, r]
+                if pj != 0 and tk[j, r] < 0:
+                    return r
+                if pj < -1e-12 or pj != pj:
+                    return r
+                tot += pj
+            if abs(tot - 1.0) > 1e-9:
+                return r
+            m = 0
+            for j in range(nout):
+                if tp[j, r] > 0:
+                    ok[m, r] = tk[j, r]
+                    op[m, r] = tp[j, r]
+                    m += 1
+            if m == 0:
+                return r
+            cnt[r] = m
+            todo[r] = False
+            left -= 1
+    if left > 0:
+        kind = I[c + 2]
+        arg = I[c + 3]
+        for r in range(n):
+            if todo[r]:
+                if kind == {DEF_ERROR}:
+                    return r
+                ok[0, r] = vals[arg, r] if kind == {DEF_PERSIST} else arg
+                op[0, r] = 1.0
+                cnt[r] = 1
+    return -1
+
+
+@_jit
+def _vreward(I, F, off, vals, st, n, todo, hit, total):
+    first = I[off] == {MODE_FIRST}
+    for r in range(n):
+        total[r] = 0.0
+        todo[r] = True
+    for i in range(I[off + 1]):
+        q = off + 2 + {TERM_WIDTH} * i
+        if not _vtest(I, F, q + 2, I[q], vals, st, n, todo, hit):
+            continue
+        if I[q + 5] == 1:
+            v = F[I[q + 6]]
+            for r in range(n):
+                if hit[r]:
+                    if first:
+                        total[r] = v
+                        todo[r] = False
+                    else:
+                        total[r] += v
+        else:
+            _veval(I, F, I[q + 1], vals, st, st, n)
+            res = st[0]
+            for r in range(n):
+                if hit[r]:
+                    if first:
+                        total[r] = res[r]
+                        todo[r] = False
+                    else:
+                        total[r] += res[r]
+        if not first:
+            for r in range(n):
+                todo[r] = True
+
+
+CHUNK = 256
+
+
+@_jit
+def vstep_rows(I, F, K, D, states, actions, assign, u, nxt_out, itm_out, rew_out):
+    """step_rows on the column form: chunks of rows, each instruction over a whole chunk."""
+    R = CHUNK
+    N = states.shape[0]
+    ns = I[H_NS]
+    ni = I[H_NI]
+    nv = ns + ni
+    base = 2 * ns + ni
+    na1 = assign.shape[1]
+    vals = np.zeros((I[H_NVALS], R), np.int64)
+    st = np.empty((D, R))
+    tk = np.empty((K, R), np.int64)
+    tp = np.empty((K, R))
+    ok = np.empty((K, R), np.int64)
+    op = np.empty((K, R))
+    cnt = np.empty(R, np.int64)
+    todo = np.empty(R, np.bool_)
+    hit = np.empty(R, np.bool_)
+    rew = np.empty(R)
+    for lo in range(0, N, R):
+        n = min(R, N - lo)
+        for r in range(n):
+            for j in range(ns):
+                vals[j, r] = states[lo + r, j]
+            a = actions[lo + r]
+            for j in range(na1):
+                vals[base + j, r] = assign[a, j]
+        for j in range(ns, ns + nv):
+            for r in range(n):
+                vals[j, r] = 0
+        for pos in range(nv):
+            bad = _vdist(I, F, pos, vals, st, n, todo, hit, tk, tp, ok, op, cnt)
+            if bad >= 0:
+                return lo + bad
+            out = vals[ns + pos]
+            for r in range(n):
+                c = cnt[r]
+                tot = 0.0
+                for i in range(c):
+                    tot += op[i, r]
+                target = u[pos, lo + r] * tot
+                acc = 0.0
+                v = ok[c - 1, r]
+                for i in range(c):
+                    acc += op[i, r]
+                    if acc > target:
+                        v = ok[i, r]
+                        break
+                out[r] = v
+        _vreward(I, F, I[H_REW], vals, st, n, todo, hit, rew)
+        for r in range(n):
+            for j in range(ni):
+                itm_out[lo + r, j] = vals[ns + j, r]
+            for j in range(ns):
+                nxt_out[lo + r, j] = vals[ns + ni + j, r]
+            rew_out[lo + r] = rew[r]
+    return -1
+'''
+
 SOURCE = '''
 H_NS, H_NI, H_NA, H_EXPRS, H_CPDS, H_PRE, H_TERM, H_REW, H_TREW, H_NVALS = {H_NS}, {H_NI}, {H_NA}, {H_EXPRS}, {H_CPDS}, {H_PRE}, {H_TERM}, {H_REW}, {H_TREW}, {H_NVALS}
 DEFAULT = {DEFAULT}
@@ -606,7 +1038,7 @@ def expand_rows(I, F, K, S, states, act, need_rew, lo, hi, out_rows, out_src, ou
         for j in range(NV):
             hits[j] += rowhits[j]
     return hi, nb, {OK}
-'''
+''' + VSOURCE
 
 
 def source() -> str:
@@ -644,14 +1076,19 @@ def _warm(m) -> None:
                                 Default(DefaultKind.PERSIST)),),
                  reward=Reward(RewardMode.ADDITIVE, (RewardTerm(TRUE, Const(1.0)),)),
                  initial=(InitialState(1.0, (False,)),), discount=0.9, horizon=2)
-    VmModule(T.translate(tiny), np.zeros((1, 2), np.int64), m).warm()
+    VmModule(T.translate(tiny), np.zeros((1, 2), np.int64), m, T.translate(tiny, columns=True)).warm()
+
+
+COLUMN_ROWS = 32  # batches from this many rows run on the column form
 
 
 class VmModule:
     """A model's tables behind the functions of a generated scalar module (:mod:`.drivers`)."""
 
-    def __init__(self, program: T.Program, assign: np.ndarray, module=None):
+    def __init__(self, program: T.Program, assign: np.ndarray, module=None, columns: T.Program | None = None):
+        """``columns``: the model's jump-free tables, for the batched step (else it runs row by row)."""
         self.program = program
+        self.columns = columns
         self.m = module if module is not None else evaluator()
         self.I, self.F = program.I, program.F
         self.K, self.S = program.max_outcomes, program.stack
@@ -668,8 +1105,11 @@ class VmModule:
         self.applicable(s[0], np.zeros(self.assign.shape[0], np.bool_))
         self.terminal_rows(s, np.zeros(1, np.bool_), np.zeros(1))
         nv = p.n_interm + p.n_next
-        self.step_rows(s, np.zeros(1, np.int64), self.assign, np.zeros((nv, 1)), np.zeros((1, p.n_next), np.int64),
-                       np.zeros((1, p.n_interm), np.int64), np.zeros(1))
+        for n in (1, COLUMN_ROWS):
+            s = np.zeros((n, p.n_next), np.int64)
+            self.step_rows(s, np.zeros(n, np.int64), self.assign, np.zeros((nv, n)), np.zeros((n, p.n_next), np.int64),
+                           np.zeros((n, p.n_interm), np.int64), np.zeros(n))
+        s = s[:1]
         self.m.step_one(self.I, self.F, s[0], self.assign[0], np.zeros(nv), self.W, self.FW)
         self.expand_rows(s, self.assign[0], False, 0, 1, np.zeros((1, p.n_next), np.int64), np.zeros(1, np.int64),
                          np.zeros(1), np.zeros(1), np.zeros(nv, np.int64), 1)
@@ -688,6 +1128,10 @@ class VmModule:
         return self.m.terminal_rows(self.I, self.F, self.S, states, term, trew)
 
     def step_rows(self, states, actions, assign, u, nxt_out, itm_out, rew_out):
+        c = self.columns
+        if c is not None and states.shape[0] >= COLUMN_ROWS:
+            return self.m.vstep_rows(c.I, c.F, c.max_outcomes, c.stack, states, actions, assign, u, nxt_out, itm_out,
+                                     rew_out)
         return self.m.step_rows(self.I, self.F, self.K, self.S, states, actions, assign, u, nxt_out, itm_out, rew_out)
 
     def expand_rows(self, states, act, need_rew, lo, hi, out_rows, out_src, out_p, rsum, hits, maxb):
