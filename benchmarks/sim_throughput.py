@@ -182,7 +182,8 @@ def main():
     parser.add_argument("--horizon", type=int, default=40)
     parser.add_argument("--single-steps", type=int, default=20000, help="symbio's single-state steps per run")
     parser.add_argument("--gym-steps", type=int, default=2000, help="pyRDDLGym: steps per run")
-    parser.add_argument("--kernel", choices=("numba", "numpy", "off"), default="numba")
+    parser.add_argument("--kernel", choices=("numba", "numpy", "vm", "off"), default="numba",
+                        help="vm: the table-driven kernel (benchmarks/kernel_vm.py compares it with the others)")
     parser.add_argument("--domains", default=",".join(DOMAINS))
     parser.add_argument("--instances", default=",".join(map(str, INSTANCES)))
     parser.add_argument("--seed", type=int, default=0)

@@ -265,10 +265,10 @@ class Kernel:
             nxt, rew = self.step(np.asarray(state, np.int64)[None, :], np.array([action]), np.asarray(u)[:, None])
             return nxt[0], float(rew[0])
         if self.engine == "vm":
-            out = self.module.step1(state, self.assign[action], u)
-            if out is None:
+            m = self.module
+            if m.m.step_action(m.I1, m.F, state, action, u, m.W, m.FW) < 0:
                 raise KernelFallback(0)
-            return out
+            return m.nxt_view, float(m.FW[-1])
         one = self._one
         if one is None:
             one = self._one = (np.zeros(self.n_interm, np.int64), np.zeros(self.n_next, np.int64),

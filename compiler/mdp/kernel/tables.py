@@ -63,7 +63,8 @@ CMP_K = {"<": OP_LTK, "<=": OP_LEK, ">": OP_GTK, ">=": OP_GEK, "==": OP_EQF, "!=
 KIND_CODES = {BOOL: 0, NUM: 1, SYM: 2}
 
 # the header of I
-(H_NS, H_NI, H_NA, H_NACT, H_K, H_STACK, H_EXPRS, H_CPDS, H_PRE, H_TERM, H_REW, H_TREW, H_NVALS) = range(13)
+(H_NS, H_NI, H_NA, H_NACT, H_K, H_STACK, H_EXPRS, H_CPDS, H_PRE, H_TERM, H_REW, H_TREW, H_NVALS,
+ H_ASSIGN) = range(14)  # H_ASSIGN: where the actions' value rows start (the single-state entry appends them)
 HEADER = 16
 
 # a rule: condition, kind, outcome count, outcome offset, the condition's test (:meth:`_Writer.test`); an

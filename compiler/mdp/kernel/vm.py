@@ -26,7 +26,7 @@ VSOURCE = '''
 # --- the column form: one instruction over a chunk of rows (the batched step) -------------
 
 
-@_jit
+@_hot
 def _veval(I, F, e, vals, st, pb, n):
     """Expression e (jump-free code) over rows 0..n-1 of vals (NVALS, R): its values in st[0, :n]."""
     q = I[H_EXPRS] + 2 * e
@@ -208,7 +208,7 @@ def _veval(I, F, e, vals, st, pb, n):
         p += 4
 
 
-@_jit
+@_hot
 def _binary(op, x, y):
     if op == {OP_LT}:
         return 1.0 if x < y else 0.0
@@ -241,7 +241,7 @@ def _binary(op, x, y):
     return np.log(x) / np.log(y)
 
 
-@_jit
+@_hot
 def _vtest(I, F, q, e, vals, st, n, todo, hit):
     """Rows (among todo) whose condition holds into hit; whether any does. q: the test's (kind, a, b)."""
     t = I[q]
@@ -270,7 +270,7 @@ def _vtest(I, F, q, e, vals, st, n, todo, hit):
     return anyhit
 
 
-@_jit
+@_hot
 def _vdist(I, F, pos, vals, st, n, todo, hit, tk, tp, ok, op, cnt):
     """Outcomes of variable pos over rows 0..n-1 into ok/op (K, R) and cnt; -1, or a row in error."""
     c = I[H_CPDS] + {CPD_WIDTH} * pos
@@ -356,7 +356,7 @@ def _vdist(I, F, pos, vals, st, n, todo, hit, tk, tp, ok, op, cnt):
     return -1
 
 
-@_jit
+@_hot
 def _vreward(I, F, off, vals, st, n, todo, hit, total):
     first = I[off] == {MODE_FIRST}
     for r in range(n):
@@ -454,11 +454,17 @@ def vstep_rows(I, F, K, D, states, actions, assign, u, nxt_out, itm_out, rew_out
 '''
 
 SOURCE = '''
+# the inner functions allocate nothing: compiled without numba's reference counting (no atomic
+# increments and decrements of the arrays they are handed, at every call)
+_hot = numba.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
+_hot_inline = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always", _nrt=False)
+
 H_NS, H_NI, H_NA, H_EXPRS, H_CPDS, H_PRE, H_TERM, H_REW, H_TREW, H_NVALS = {H_NS}, {H_NI}, {H_NA}, {H_EXPRS}, {H_CPDS}, {H_PRE}, {H_TERM}, {H_REW}, {H_TREW}, {H_NVALS}
+H_ASSIGN = {H_ASSIGN}
 DEFAULT = {DEFAULT}
 
 
-@_jit
+@_hot
 def _eval(I, F, e, vals, st, pb):
     """The value of expression e on the row vals (a truth value as 0/1); pb: the rule's probabilities so far.
 
@@ -677,7 +683,7 @@ def _eval(I, F, e, vals, st, pb):
     return acc
 
 
-@_jit
+@_hot
 def _call1(fn, x):
     if fn == 0:
         return np.exp(x)
@@ -714,7 +720,7 @@ def _call1(fn, x):
     return np.tanh(x)
 
 
-@_inline
+@_hot_inline
 def _finish(ok, op, n):
     """Check n computed outcomes (as the interpreter does) and keep those of positive probability."""
     tot = 0.0
@@ -736,7 +742,7 @@ def _finish(ok, op, n):
     return m
 
 
-@_inline
+@_hot_inline
 def _index(I, F, mode, a, b, v):
     """The domain index of a computed value (-1 outside the domain)."""
     if mode == {VAL_SYM}:
@@ -754,7 +760,7 @@ def _index(I, F, mode, a, b, v):
     return -1
 
 
-@_jit
+@_hot
 def _dist(I, F, pos, vals, ok, op, st):
     """Outcomes of variable pos (interm first) into ok/op: their count (+DEFAULT), or an error code."""
     c = I[H_CPDS] + {CPD_WIDTH} * pos
@@ -798,7 +804,7 @@ def _dist(I, F, pos, vals, ok, op, st):
     return DEFAULT + 1
 
 
-@_jit
+@_hot
 def _reward(I, F, off, vals, st):
     first = I[off] == {MODE_FIRST}
     total = 0.0
@@ -824,7 +830,7 @@ def _reward(I, F, off, vals, st):
     return total
 
 
-@_inline
+@_hot_inline
 def _pick(ok, op, c, u):
     tot = 0.0
     for i in range(c):
@@ -838,7 +844,7 @@ def _pick(ok, op, c, u):
     return ok[c - 1]
 
 
-@_jit
+@_hot
 def _step(I, F, vals, u, ok, op, st):
     """Sample the intermediates and the next state of the row vals (cur and action set); (ok, reward)."""
     ns = I[H_NS]
@@ -855,7 +861,7 @@ def _step(I, F, vals, u, ok, op, st):
     return True, _reward(I, F, I[H_REW], vals, st)
 
 
-@_inline
+@_hot_inline
 def _set_row(I, vals, cur, act):
     ns = I[H_NS]
     for j in range(ns):
@@ -907,11 +913,29 @@ def step_rows(I, F, K, S, states, actions, assign, u, nxt_out, itm_out, rew_out)
     return -1
 
 
-@_jit
+@_hot
 def _applicable(I, F, vals, out, st):
     pre = I[H_PRE]
     for a in range(out.size):
         out[a] = _eval(I, F, I[pre + a], vals, st, st) != 0.0
+
+
+@_jit
+def step_action(I, F, cur, a, u, W, FW):
+    """step_one with action a's values read from I (rows appended at I[H_ASSIGN])."""
+    w = I[H_NA] + 1
+    off = I[H_ASSIGN] + a * w
+    return step_one(I, F, cur, I[off:off + w], u, W, FW)
+
+
+@_jit
+def applicable_w(I, F, cur, out, W, FW):
+    """applicable_one on the single-state entry's buffers (nothing allocated)."""
+    vals = W[:I[H_NVALS]]
+    for j in range(I[H_NS]):
+        vals[j] = cur[j]
+    _applicable(I, F, vals, out, FW)
+    return 0
 
 
 @_jit
@@ -1097,6 +1121,9 @@ class VmModule:
         self.FW = np.zeros(self.K + self.S + 1)
         ns, ni = program.n_next, program.n_interm
         self.nxt_view = self.W[ns + ni: 2 * ns + ni]
+        # the single-state entry's tables: the actions' value rows appended
+        self.I1 = np.concatenate([self.I, np.ascontiguousarray(assign, dtype=np.int64).ravel()])
+        self.I1[T.H_ASSIGN] = self.I.size
 
     def warm(self) -> None:
         p = self.program
@@ -1111,6 +1138,9 @@ class VmModule:
                            np.zeros((n, p.n_interm), np.int64), np.zeros(n))
         s = s[:1]
         self.m.step_one(self.I, self.F, s[0], self.assign[0], np.zeros(nv), self.W, self.FW)
+        if self.assign.shape[0]:
+            self.m.step_action(self.I1, self.F, s[0], 0, np.zeros(nv), self.W, self.FW)
+        self.m.applicable_w(self.I1, self.F, s[0], np.zeros(self.assign.shape[0], np.bool_), self.W, self.FW)
         self.expand_rows(s, self.assign[0], False, 0, 1, np.zeros((1, p.n_next), np.int64), np.zeros(1, np.int64),
                          np.zeros(1), np.zeros(1), np.zeros(nv, np.int64), 1)
         self.expand_rows(s, self.assign[0], True, 0, 1, np.zeros((1, p.n_next), np.int64), np.zeros(1, np.int64),
@@ -1122,7 +1152,7 @@ class VmModule:
         return self.m.applicable_rows(self.I, self.F, self.S, states, out)
 
     def applicable(self, state, out):
-        return self.m.applicable_one(self.I, self.F, self.S, np.ascontiguousarray(state, dtype=np.int64), out)
+        return self.m.applicable_w(self.I1, self.F, np.ascontiguousarray(state, dtype=np.int64), out, self.W, self.FW)
 
     def terminal_rows(self, states, term, trew):
         return self.m.terminal_rows(self.I, self.F, self.S, states, term, trew)
@@ -1138,8 +1168,8 @@ class VmModule:
         return self.m.expand_rows(self.I, self.F, self.K, self.S, states, act, bool(need_rew), lo, hi, out_rows,
                                   out_src, out_p, rsum, hits, maxb)
 
-    def step1(self, state, act, u):
-        """One state's successor (a view the next call overwrites) and reward; None when in error."""
-        if self.m.step_one(self.I, self.F, state, act, u, self.W, self.FW) < 0:
+    def step1(self, state, a: int, u):
+        """One state's successor under action a (a view the next call overwrites) and reward; None when in error."""
+        if self.m.step_action(self.I1, self.F, state, a, u, self.W, self.FW) < 0:
             return None
         return self.nxt_view, float(self.FW[-1])
