@@ -7,7 +7,7 @@ Prints the enumeration time (``build_flat``, median of several runs), the
 flat model's size and the builder's peak memory above the resident set
 before it (the kernel's peak-RSS counter is reset first, Linux only).
 
-``--kernel numba|numpy|off`` picks the evaluation (default numba: the
+``--kernel numba|numpy|vm|off`` picks the evaluation (default numba: the
 compiled kernel of ``compiler/mdp/kernel``; its compile time, or the time to
 load it from numba's cache, is printed apart, and the interpreter's time of
 one run beside it; the flat models are checked equal array for array).
@@ -37,7 +37,7 @@ def main() -> None:
     ap.add_argument("--height", type=int, default=20)
     ap.add_argument("--battery", type=int, default=10)
     ap.add_argument("--runs", type=int, default=5)
-    ap.add_argument("--kernel", choices=("numba", "numpy", "off"), default="numba")
+    ap.add_argument("--kernel", choices=("numba", "numpy", "vm", "off"), default="numba")
     args = ap.parse_args()
     from symbio.compiler.mdp.kernel import kernel_for
 

@@ -11,7 +11,8 @@ For IPPC 2011 SysAdmin, GameOfLife and Elevators, instances 5 and 10
   row form and the column form of the batched step), against the numpy
   target's code generation;
 * single-state steps/s (``Kernel.step1`` with a random applicable action
-  each step, as ``sim_throughput.py`` measures it) and batch-``--batch``
+  each step, as ``sim_throughput.py`` measures it; ``bare``: ``step1``
+  alone, uniforms and actions drawn ahead) and batch-``--batch``
   steps/s (``Simulator.run``, a uniformly random policy, horizon
   ``--horizon``), for the VM and the numpy target, beside pyRDDLGym-jax's
   jitted batched rollouts where it is installed.
@@ -68,6 +69,32 @@ def translation(model, runs: int) -> tuple[float, float]:
     return statistics.median(vm_t), statistics.median(np_t)
 
 
+def bare_step1(model, runs: int, steps: int, seed: int) -> float:
+    """Steps/s of ``Kernel.step1`` alone on the VM: uniforms drawn ahead, each step's action drawn ahead among
+    the applicable ones of the start state, the successor fed back (the harness's own numpy calls left out)."""
+    import numpy as np
+
+    from symbio.compiler.mdp.kernel import kernel_for
+    from symbio.compiler.mdp.sampler import FactoredSampler
+
+    kernel = kernel_for(model, "vm")
+    rng = np.random.default_rng(seed)
+    init = FactoredSampler(model).initial(1, rng)[0]
+    acts = np.flatnonzero(kernel.applicable1(init))
+    u = rng.random((steps, kernel.n_vars))
+    pick = [int(a) for a in acts[(rng.random(steps) * acts.size).astype(int)]]
+    rates = []
+    for _ in range(runs):
+        state = init.copy()
+        t0 = time.perf_counter()
+        for t in range(steps):
+            if t % 40 == 0:
+                state = init
+            state, _ = kernel.step1(state, pick[t], u[t])
+        rates.append(steps / (time.perf_counter() - t0))
+    return statistics.median(rates)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--runs", type=int, default=5)
@@ -94,19 +121,20 @@ def main():
     if not use_jax:
         print("note: pyRDDLGym-jax skipped (not installed, or --no-jax)")
 
-    header = (f"{'instance':<14} {'vars':>4} {'acts':>4} | {'tables':>7} {'numpy gen':>9} | {'vm 1-state':>10}"
-              f" {'np 1-state':>10} | {'vm batch':>10} {'np batch':>10} {'jax batch':>10} {'vm/jax':>6} |"
-              f" {'jax jit':>7}")
+    header = (f"{'instance':<14} {'vars':>4} {'acts':>4} | {'tables':>7} {'numpy gen':>9} | {'vm bare':>8}"
+              f" {'vm 1-state':>10} {'np 1-state':>10} | {'vm batch':>10} {'np batch':>10} {'jax batch':>10}"
+              f" {'vm/jax':>6} | {'jax jit':>7}")
     print(header)
     print("-" * len(header))
     from symbio.compiler import compile_file
 
-    singles, ratios = [], []
+    singles, bares, ratios = [], [], []
     for domain in args.domains.split(","):
         for number in map(int, args.instances.split(",")):
             dom, inst = corpus_files(domain, number)
             model = compile_file(dom, inst).model
             t_vm, t_np = translation(model, args.runs)
+            bare = bare_step1(model, args.runs, args.single_steps, args.seed)
             _, _, b_vm, s_vm, _, _ = ours(dom, inst, args.runs, args.batch, args.horizon, args.seed, "vm",
                                           args.single_steps)
             _, _, b_np, s_np, _, _ = ours(dom, inst, args.runs, args.batch, args.horizon, args.seed, "numpy",
@@ -115,14 +143,15 @@ def main():
             c_jax, b_jax = (peer[0], peer[1]) if peer is not None else (float("nan"), float("nan"))
             ratio = b_vm / b_jax if peer is not None else float("nan")
             singles.append(s_vm)
+            bares.append(bare)
             if peer is not None:
                 ratios.append(ratio)
             print(f"{domain[:10] + ' ' + str(number):<14} {len(model.state_vars):>4} {len(model.actions):>4} |"
-                  f" {t_vm:>6.3f}s {t_np:>8.3f}s | {s_vm:>10,.0f} {s_np:>10,.0f} |"
+                  f" {t_vm:>6.3f}s {t_np:>8.3f}s | {bare:>8,.0f} {s_vm:>10,.0f} {s_np:>10,.0f} |"
                   f" {b_vm:>10,.0f} {b_np:>10,.0f} {b_jax:>10,.0f} {ratio:>5.2f}x | {c_jax:>6.1f}s", flush=True)
     print("-" * len(header))
     print(f"single-state steps/s on the VM: median {statistics.median(singles):,.0f}, min {min(singles):,.0f}"
-          " (goal 100,000)")
+          f" (goal 100,000); Kernel.step1 alone: median {statistics.median(bares):,.0f}, min {min(bares):,.0f}")
     if ratios:
         print(f"batched steps/s against jax: median {statistics.median(ratios):.2f}x, min {min(ratios):.2f}x (goal 1x);"
               f" batch {args.batch}, horizon {args.horizon}, medians of {args.runs} runs")

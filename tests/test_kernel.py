@@ -229,6 +229,10 @@ def check_steps(model, engine: str, states: np.ndarray, seed: int = 0):
     assert got is not None
     assert np.array_equal(ref[0], got[0])
     np.testing.assert_allclose(got[1], ref[1], rtol=0, atol=1e-12)  # NaN where both are NaN
+    few = min(states.shape[0], 5)  # a small batch (the VM steps it row by row, a large one by columns)
+    nxt, rew = kernel.step(states[:few], actions[:few], np.ascontiguousarray(u[:, :few]))
+    assert np.array_equal(nxt, ref[0][:few])
+    np.testing.assert_allclose(rew, ref[1][:few], rtol=0, atol=1e-12)
     for r in range(min(states.shape[0], 20)):
         nxt, rew = kernel.step1(states[r], int(actions[r]), np.ascontiguousarray(u[:, r]))
         assert np.array_equal(nxt, ref[0][r])
@@ -364,3 +368,15 @@ def test_ippc_instance_1_agrees(case, engine):
             rows_list.append(s)
         rows = np.concatenate(rows_list)
     assert check_steps(model, engine, rows) > 0
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_a_type_error_keeps_the_interpreter(engine):
+    """What the code generator cannot translate, the tables do not either: no kernel, the interpreter reports it."""
+    from dataclasses import replace
+
+    model = random_factored(2)
+    bad = Rule(TRUE, Categorical((Outcome(C, Const(1)),)))  # a term (a colour) as a probability
+    model = replace(model, next_cpds=(CPD((bad,), Default(DefaultKind.PERSIST)),) + model.next_cpds[1:])
+    assert kernel_for(model, engine) is None
+    assert flat_or_error(model, False)[1][0] is ModelError

@@ -71,7 +71,7 @@ HEADER = 16
 # outcome of a constant rule: value index, F index of its probability; of a computed rule: value mode and two
 # arguments, its value expression, its probability expression. A reward term: condition, value, the
 # condition's test, the value's shortcut (1, F index: a constant)
-RULE_WIDTH, CONST_WIDTH, OUT_WIDTH, CPD_WIDTH, TERM_WIDTH = 7, 2, 5, 5, 7
+RULE_WIDTH, CONST_WIDTH, OUT_WIDTH, CPD_WIDTH, TERM_WIDTH, PRE_WIDTH = 7, 2, 5, 5, 7, 4
 TEST_EVAL, TEST_VAR, TEST_CONST, TEST_NVAR = 0, 1, 2, 3
 RULE_CONST, RULE_COMPUTED = 0, 1
 VAL_CONST, VAL_SYM, VAL_BOOL, VAL_NUM = 0, 1, 2, 3
@@ -610,7 +610,10 @@ def translate(model: Model, tables: Tables | None = None, columns: bool = False)
             arg = t.index_of_value(d.value)
         cpd_rows.append([first, len(cpd.rules), kind, arg, 0])
 
-    pre = [w.expression(specialize(a.precondition, a.assignment, doms), "bool") for a in model.actions]
+    pre: list[int] = []  # per action: its precondition and the precondition's test
+    for a in model.actions:
+        e = w.expression(specialize(a.precondition, a.assignment, doms), "bool")
+        pre += [e] + w.test(e)
     term = w.expression(model.terminal, "bool")
 
     def reward_rows(reward: Reward) -> list[int]:

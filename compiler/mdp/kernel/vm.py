@@ -915,9 +915,17 @@ def step_rows(I, F, K, S, states, actions, assign, u, nxt_out, itm_out, rew_out)
 
 @_hot
 def _applicable(I, F, vals, out, st):
-    pre = I[H_PRE]
     for a in range(out.size):
-        out[a] = _eval(I, F, I[pre + a], vals, st, st) != 0.0
+        q = I[H_PRE] + {PRE_WIDTH} * a
+        t = I[q + 1]
+        if t == {TEST_CONST}:
+            out[a] = I[q + 2] != 0
+        elif t == {TEST_VAR}:
+            out[a] = vals[I[q + 2]] == I[q + 3]
+        elif t == {TEST_NVAR}:
+            out[a] = vals[I[q + 2]] != I[q + 3]
+        else:
+            out[a] = _eval(I, F, I[q], vals, st, st) != 0.0
 
 
 @_jit
