@@ -168,12 +168,35 @@ def flat_or_error(model, use_kernel, budget_s=None):
         return None, (type(e), str(e))
 
 
-def check_flat(model, engine: str, budget_s=None):
-    """The flat model of the kernel is the interpreter's (or both give the same error); None past the budget."""
+def reference_flat(model, budget_s=None):
+    """The interpreter's (flat model, error); None past the budget."""
     try:
-        ref, ref_err = flat_or_error(model, False, budget_s)
+        return flat_or_error(model, False, budget_s)
     except EnumerationBudget:
         return None
+
+
+_LAST: dict = {}
+
+
+def last_case(key, build):
+    """``build()`` of a case, kept for the next engine's test of the same case (the engine varies fastest)."""
+    hit = _LAST.get(key)
+    if hit is None:
+        _LAST.clear()
+        hit = _LAST[key] = build()
+    return hit
+
+
+def check_flat(model, engine: str, budget_s=None, reference=None):
+    """The flat model of the kernel is the interpreter's (or both give the same error); None past the budget.
+
+    ``reference``: :func:`reference_flat`'s answer when already computed (a list holding it).
+    """
+    found = reference[0] if reference is not None else reference_flat(model, budget_s)
+    if found is None:
+        return None
+    ref, ref_err = found
     got, got_err = flat_or_error(model, engine)
     assert ref_err == got_err
     if ref is not None:
@@ -333,11 +356,16 @@ SHIPPED = shipped_cases()
 @pytest.mark.parametrize("case", SHIPPED, ids=[c[0] for c in SHIPPED])
 def test_every_shipped_domain_agrees(case, engine):
     _, path, inst, options = case
-    try:
+
+    def build():
         model = compile_file(path, inst, options).model
+        return model, [reference_flat(model, 3.0)]
+
+    try:
+        model, reference = last_case(("shipped", case[0]), build)
     except SymbioError as e:  # a domain that needs its scenario (observations): nothing to compare alone
         pytest.skip(str(e))
-    flat = check_flat(model, engine, budget_s=3.0)
+    flat = check_flat(model, engine, budget_s=3.0, reference=reference)
     rows = flat.states if flat is not None else FactoredSampler(model).initial(50, np.random.default_rng(0))
     assert check_steps(model, engine, rows[:1000]) >= 0
 
@@ -346,11 +374,16 @@ def test_every_shipped_domain_agrees(case, engine):
 @pytest.mark.parametrize("case", CASES)
 def test_ippc_instance_1_agrees(case, engine):
     dom, inst = instance(case, 1)
-    try:
+
+    def build():
         model = compile_file(dom, inst).model
+        return model, [reference_flat(model, 1.0)]
+
+    try:
+        model, reference = last_case(("ippc", str(case)), build)
     except LimitError as e:
         pytest.skip(str(e))
-    flat = check_flat(model, engine, budget_s=1.0)
+    flat = check_flat(model, engine, budget_s=1.0, reference=reference)
     if flat is not None:
         rows = flat.states[:1000]
     else:  # states along simulated episodes
