@@ -4,8 +4,10 @@
 decision lists, rewards, preconditions and terminal test as generated code
 (:mod:`.codegen`), loaded and compiled (:mod:`.load`), with the loops of
 :mod:`.drivers`. The engine is numba's when it is installed, else the
-generated numpy code; ``SYMBIO_KERNEL=numba|numpy|off`` chooses (``off``:
-the interpreter everywhere). A model the emitter cannot translate has no
+generated numpy code; ``SYMBIO_KERNEL=numba|numpy|vm|off`` chooses (``off``:
+the interpreter everywhere; ``vm``: the model as tables (:mod:`.tables`)
+for the evaluator numba compiles once per machine (:mod:`.vm`), the same
+entries, nothing compiled per model). A model the emitter cannot translate has no
 kernel (``None``): its users keep the interpreter, which reports what is
 wrong with it. A row in error (a probability off one, a value outside its
 domain) raises :class:`KernelFallback`: the caller re-runs that batch on
@@ -48,7 +50,11 @@ class TooManyBranches(Exception):
 
 
 def engine() -> str | None:
-    """The engine ``SYMBIO_KERNEL`` asks for (``numba``, ``numpy``, ``off``: None), or ``auto``.
+    """The engine ``SYMBIO_KERNEL`` asks for (``numba``, ``numpy``, ``vm``, ``off``: None), or ``auto``.
+
+    ``vm`` (numpy's target without numba): the table-driven kernel, whose
+    evaluator is compiled once per machine (tens of seconds) and loaded by
+    later processes in about a second.
 
     Unset: the interpreter (what every backend was checked against). ``auto``:
     numba's kernel where its machine code is cached from an earlier run, else
