@@ -35,6 +35,11 @@ from test_rddl_corpus import CASES, instance
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
+# the engines compared with the interpreter everywhere: the numpy target (no compile) and the table-driven
+# evaluator (compiled once per machine, then loaded); numba's per-model target compiles each model (one case)
+VM = pytest.param("vm", marks=pytest.mark.skipif(not available(), reason="numba is not installed"))
+ENGINES = ["numpy", VM]
+
 
 # --- random factored models -----------------------------------------------------------
 
@@ -163,12 +168,35 @@ def flat_or_error(model, use_kernel, budget_s=None):
         return None, (type(e), str(e))
 
 
-def check_flat(model, engine: str, budget_s=None):
-    """The flat model of the kernel is the interpreter's (or both give the same error); None past the budget."""
+def reference_flat(model, budget_s=None):
+    """The interpreter's (flat model, error); None past the budget."""
     try:
-        ref, ref_err = flat_or_error(model, False, budget_s)
+        return flat_or_error(model, False, budget_s)
     except EnumerationBudget:
         return None
+
+
+_LAST: dict = {}
+
+
+def last_case(key, build):
+    """``build()`` of a case, kept for the next engine's test of the same case (the engine varies fastest)."""
+    hit = _LAST.get(key)
+    if hit is None:
+        _LAST.clear()
+        hit = _LAST[key] = build()
+    return hit
+
+
+def check_flat(model, engine: str, budget_s=None, reference=None):
+    """The flat model of the kernel is the interpreter's (or both give the same error); None past the budget.
+
+    ``reference``: :func:`reference_flat`'s answer when already computed (a list holding it).
+    """
+    found = reference[0] if reference is not None else reference_flat(model, budget_s)
+    if found is None:
+        return None
+    ref, ref_err = found
     got, got_err = flat_or_error(model, engine)
     assert ref_err == got_err
     if ref is not None:
@@ -224,6 +252,10 @@ def check_steps(model, engine: str, states: np.ndarray, seed: int = 0):
     assert got is not None
     assert np.array_equal(ref[0], got[0])
     np.testing.assert_allclose(got[1], ref[1], rtol=0, atol=1e-12)  # NaN where both are NaN
+    few = min(states.shape[0], 5)  # a small batch (the VM steps it row by row, a large one by columns)
+    nxt, rew = kernel.step(states[:few], actions[:few], np.ascontiguousarray(u[:, :few]))
+    assert np.array_equal(nxt, ref[0][:few])
+    np.testing.assert_allclose(rew, ref[1][:few], rtol=0, atol=1e-12)
     for r in range(min(states.shape[0], 20)):
         nxt, rew = kernel.step1(states[r], int(actions[r]), np.ascontiguousarray(u[:, r]))
         assert np.array_equal(nxt, ref[0][r])
@@ -242,11 +274,12 @@ def all_rows(model) -> np.ndarray:
 # --- the tests ----------------------------------------------------------------------------
 
 
+@pytest.mark.parametrize("engine", ENGINES)
 @pytest.mark.parametrize("seed", range(40))
-def test_random_models_agree_on_the_numpy_target(seed):
+def test_random_models_agree(seed, engine):
     model = random_factored(seed)
-    check_flat(model, "numpy")
-    check_steps(model, "numpy", all_rows(model), seed)
+    check_flat(model, engine)
+    check_steps(model, engine, all_rows(model), seed)
 
 
 @pytest.mark.skipif(not available(), reason="numba is not installed")
@@ -256,8 +289,9 @@ def test_numba_target_agrees(model):
     check_steps(model, "numba", all_rows(model))
 
 
+@pytest.mark.parametrize("engine", ENGINES)
 @pytest.mark.parametrize("broken", ["negative probability", "outside the domain", "no rule", "sum off one"])
-def test_a_model_in_error_fails_alike(broken):
+def test_a_model_in_error_fails_alike(broken, engine):
     """A row in error: the kernel hands it to the interpreter, whose message names rule and state."""
     from dataclasses import replace
 
@@ -274,17 +308,18 @@ def test_a_model_in_error_fails_alike(broken):
                     initial=(InitialState(1.0, (3, True, "r", 0)),), terminal=FALSE)
     ref, ref_err = flat_or_error(model, False)
     assert ref_err is not None and ref_err[0] is ModelError
-    check_flat(model, "numpy")
-    assert check_steps(model, "numpy", all_rows(model)) == 0  # the interpreter raised; the kernel fell back
+    check_flat(model, engine)
+    assert check_steps(model, engine, all_rows(model)) == 0  # the interpreter raised; the kernel fell back
 
 
-def test_the_simulator_draws_the_interpreters_episodes():
+@pytest.mark.parametrize("engine", ENGINES)
+def test_the_simulator_draws_the_interpreters_episodes(engine):
     model = random_factored(3)
     results = []
     for use in (False, True):
         sim = Simulator(model, kernel=False)
         if use:
-            sim.sampler.attach_kernel(kernel_for(model, "numpy"))
+            sim.sampler.attach_kernel(kernel_for(model, engine))
         try:
             results.append(sim.run(RandomPolicy(sim.sampler), 300, 6, 0.9, np.random.default_rng(5)).returns)
         except ModelError as e:
@@ -317,26 +352,38 @@ def shipped_cases():
 SHIPPED = shipped_cases()
 
 
+@pytest.mark.parametrize("engine", ENGINES)
 @pytest.mark.parametrize("case", SHIPPED, ids=[c[0] for c in SHIPPED])
-def test_every_shipped_domain_agrees(case):
+def test_every_shipped_domain_agrees(case, engine):
     _, path, inst, options = case
-    try:
+
+    def build():
         model = compile_file(path, inst, options).model
+        return model, [reference_flat(model, 3.0)]
+
+    try:
+        model, reference = last_case(("shipped", case[0]), build)
     except SymbioError as e:  # a domain that needs its scenario (observations): nothing to compare alone
         pytest.skip(str(e))
-    flat = check_flat(model, "numpy", budget_s=3.0)
+    flat = check_flat(model, engine, budget_s=3.0, reference=reference)
     rows = flat.states if flat is not None else FactoredSampler(model).initial(50, np.random.default_rng(0))
-    assert check_steps(model, "numpy", rows[:1000]) >= 0
+    assert check_steps(model, engine, rows[:1000]) >= 0
 
 
+@pytest.mark.parametrize("engine", ENGINES)
 @pytest.mark.parametrize("case", CASES)
-def test_ippc_instance_1_agrees(case):
+def test_ippc_instance_1_agrees(case, engine):
     dom, inst = instance(case, 1)
-    try:
+
+    def build():
         model = compile_file(dom, inst).model
+        return model, [reference_flat(model, 1.0)]
+
+    try:
+        model, reference = last_case(("ippc", str(case)), build)
     except LimitError as e:
         pytest.skip(str(e))
-    flat = check_flat(model, "numpy", budget_s=1.0)
+    flat = check_flat(model, engine, budget_s=1.0, reference=reference)
     if flat is not None:
         rows = flat.states[:1000]
     else:  # states along simulated episodes
@@ -353,4 +400,16 @@ def test_ippc_instance_1_agrees(case):
             s, _ = sim.sampler.step(s, policy.act(s, 5, rng), rng)
             rows_list.append(s)
         rows = np.concatenate(rows_list)
-    assert check_steps(model, "numpy", rows) > 0
+    assert check_steps(model, engine, rows) > 0
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_a_type_error_keeps_the_interpreter(engine):
+    """What the code generator cannot translate, the tables do not either: no kernel, the interpreter reports it."""
+    from dataclasses import replace
+
+    model = random_factored(2)
+    bad = Rule(TRUE, Categorical((Outcome(C, Const(1)),)))  # a term (a colour) as a probability
+    model = replace(model, next_cpds=(CPD((bad,), Default(DefaultKind.PERSIST)),) + model.next_cpds[1:])
+    assert kernel_for(model, engine) is None
+    assert flat_or_error(model, False)[1][0] is ModelError

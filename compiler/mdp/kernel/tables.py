@@ -1,0 +1,693 @@
+"""A model as flat tables for the generic evaluator (:mod:`.vm`): the cheap per-model step.
+
+Where :mod:`.codegen` writes a model's decision lists as source text (which
+numba then compiles, seconds to minutes per model), this module writes them
+as two flat arrays that one evaluator, compiled once per machine, runs:
+
+* ``I`` (int64): a header (:data:`H_NS` ...), the expressions' postfix
+  bytecode (four ints per instruction: opcode, three operands; jumps hold
+  absolute positions), each expression's (start, end), the decision list of
+  every variable (rules, outcomes, the default), the preconditions, the
+  rewards and the terminal test;
+* ``F`` (float64): constants and each variable's value codes.
+
+Every value lives in one float stack: a truth value as 0/1, a number as
+itself (NaN undefined), a term as its global symbol id (-1 undefined), as
+:class:`~..evaluate.Tables` codes them. A row being evaluated is one int
+vector of value indices: the current state, the intermediates, the next
+state, the action's values and its index (``vals``; :func:`addr`).
+
+The translation follows :class:`.codegen.Emitter` case by case (undefined
+values, a term against a number, the domain checks, the probability checks,
+first-match and additive rewards), and raises :class:`.codegen.Unsupported`
+where the emitter does: the caller keeps the interpreter, which reports it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...ir.expr import And, Arith, Call, Cmp, Const, Defined, Expr, Ite, Layer, Neg, Not, Or, Ref, refs
+from ...ir.model import UNDEF, DefaultKind, Model, Reward, RewardMode
+from ...ir.values import is_numeric
+from ..evaluate import BOOL, NUM, SYM, Tables
+from ..program import specialize_reward
+from ..simplify import specialize
+from .codegen import Unsupported
+
+# opcodes (the evaluator tests the first ones first: keep the frequent ones low). The ``K`` forms take a
+# constant operand (F[a]) in place of a pushed one; ADDB adds a truth-valued variable; LOADP pushes the
+# probability the rule's earlier outcome a computed (a subexpression equal to it: ``1 - p``)
+(OP_BOOLREF, OP_EQK, OP_CONST, OP_ADDB, OP_ADDK, OP_MULK, OP_CODEREF, OP_JF_KEEP, OP_JT_KEEP, OP_ADD, OP_MUL,
+ OP_DIVK, OP_LOADP, OP_NEK, OP_NOT, OP_SUB, OP_SUBK, OP_RSUBK, OP_LTK, OP_LEK, OP_GTK, OP_GEK, OP_EQF, OP_NENK,
+ OP_LT, OP_LE, OP_GT, OP_GE, OP_EQ, OP_NEN, OP_NE, OP_JF, OP_JMP, OP_TRUTH, OP_DEFINED, OP_SYMEQ, OP_SYMNE,
+ OP_DEFK, OP_AND2, OP_DIV, OP_RDIVK, OP_NEG, OP_CALL1, OP_MIN, OP_MAX, OP_POW, OP_MOD, OP_FDIV, OP_LOGB,
+ OP_VARN, OP_JFV, OP_JFNV, OP_JTV, OP_JTNV, OP_SUMB, OP_OR2, OP_SELECT) = range(57)
+# VARN: a variable has not the value (not (x == k)); JFV/JFNV/JTV/JTNV (target, addr, k): an operand of
+# and/or that tests a variable, fused with its jump; SUMB (table, n): a sum of truth-valued variables.
+# The column form (``columns``: one instruction over many rows, :func:`.vm.vstep_rows`) has no jumps: and/or
+# evaluate every operand (AND2, OR2), if-then-else both branches (SELECT: cond, then, else)
+
+UNARY_CODES = {name: i for i, name in enumerate((
+    "exp", "ln", "sqrt", "abs", "sgn", "floor", "ceil", "round", "sin", "cos", "tan", "asin", "acos", "atan",
+    "sinh", "cosh", "tanh"))}
+BINARY_OPS = {"pow": OP_POW, "mod": OP_MOD, "div": OP_FDIV, "log": OP_LOGB}
+ARITH_OPS = {"+": OP_ADD, "-": OP_SUB, "*": OP_MUL, "/": OP_DIV}
+CMP_OPS = {"<": OP_LT, "<=": OP_LE, ">": OP_GT, ">=": OP_GE, "==": OP_EQ, "!=": OP_NE}
+ARITH_K = {"+": OP_ADDK, "-": OP_SUBK, "*": OP_MULK, "/": OP_DIVK}
+ARITH_RK = {"+": OP_ADDK, "-": OP_RSUBK, "*": OP_MULK, "/": OP_RDIVK}  # constant on the left: K op x
+CMP_K = {"<": OP_LTK, "<=": OP_LEK, ">": OP_GTK, ">=": OP_GEK, "==": OP_EQF, "!=": OP_NENK}
+KIND_CODES = {BOOL: 0, NUM: 1, SYM: 2}
+
+# the header of I
+(H_NS, H_NI, H_NA, H_NACT, H_K, H_STACK, H_EXPRS, H_CPDS, H_PRE, H_TERM, H_REW, H_TREW, H_NVALS,
+ H_ASSIGN) = range(14)  # H_ASSIGN: where the actions' value rows start (the single-state entry appends them)
+HEADER = 16
+
+# a rule: condition, kind, outcome count, outcome offset, the condition's test (:meth:`_Writer.test`); an
+# outcome of a constant rule: value index, F index of its probability; of a computed rule: value mode and two
+# arguments, its value expression, its probability expression. A reward term: condition, value, the
+# condition's test, the value's shortcut (1, F index: a constant)
+RULE_WIDTH, CONST_WIDTH, OUT_WIDTH, CPD_WIDTH, TERM_WIDTH, PRE_WIDTH = 7, 2, 5, 5, 7, 4
+TEST_EVAL, TEST_VAR, TEST_CONST, TEST_NVAR = 0, 1, 2, 3
+RULE_CONST, RULE_COMPUTED = 0, 1
+VAL_CONST, VAL_SYM, VAL_BOOL, VAL_NUM = 0, 1, 2, 3
+DEF_PERSIST, DEF_UNDEF, DEF_VALUE, DEF_ERROR = 0, 1, 2, 3
+_DEFAULTS = {DefaultKind.PERSIST: DEF_PERSIST, DefaultKind.UNDEF: DEF_UNDEF, DefaultKind.VALUE: DEF_VALUE,
+             DefaultKind.ERROR: DEF_ERROR}
+MODE_ADDITIVE, MODE_FIRST = 0, 1
+
+
+@dataclass(frozen=True)
+class Program:
+    """The tables of one model and the facts the entries need."""
+
+    I: np.ndarray
+    F: np.ndarray
+    n_interm: int
+    n_next: int
+    n_vals: int
+    max_outcomes: int
+    stack: int
+    branch_reward: tuple[bool, ...]
+
+
+def addr(layer: Layer, index: int, ns: int, ni: int) -> int:
+    """Position of a variable in a row's ``vals``: cur, interm, next, action values (and index)."""
+    if layer is Layer.CUR:
+        return index
+    if layer is Layer.INTERM:
+        return ns + index
+    if layer is Layer.NEXT:
+        return ns + ni + index
+    return 2 * ns + ni + index
+
+
+class _Writer:
+    """Expressions to bytecode, each once (by identity: a model's nodes are shared)."""
+
+    def __init__(self, tables: Tables, ns: int, ni: int, columns: bool = False):
+        self.columns = columns
+        self.depth = 1  # the column form: the deepest stack of an expression
+        self.tables = tables
+        self.ns, self.ni = ns, ni
+        self.code: list[int] = []
+        self.F: list[float] = []
+        self.I_extra: list[int] = []  # lookup tables (symbol -> index, number order), placed after the code
+        self.exprs: list[tuple[int, int]] = []
+        self._memo: dict[tuple[int, str], tuple[int, str]] = {}
+        self._keep: list[Expr] = []
+        self._codes: dict[tuple[int, int], int] = {}
+        self._floats: dict[float, int] = {}
+        self.longest = 1
+        self.subst: dict[int, int] = {}  # node id -> earlier outcome whose probability it equals (LOADP)
+        self.sums: list[int] = []  # code positions of SUMB instructions (their table offset is relative)
+
+    # --- pools -------------------------------------------------------------------
+
+    def const(self, f: float) -> int:
+        if math.isnan(f):
+            self.F.append(f)
+            return len(self.F) - 1
+        hit = self._floats.get(f)
+        if hit is None or math.copysign(1.0, f) != math.copysign(1.0, self.F[hit]):
+            hit = self._floats[f] = len(self.F)
+            self.F.append(f)
+        return hit
+
+    def codes(self, layer: Layer, index: int) -> int:
+        key = (0 if layer in (Layer.CUR, Layer.NEXT) else int(layer), index)
+        hit = self._codes.get(key)
+        if hit is None:
+            t = self.tables.layer(layer)[index]
+            hit = self._codes[key] = len(self.F)
+            self.F.extend(float(x) for x in t.codes)
+        return hit
+
+    def extra(self, values) -> int:
+        """Offset (relative to the extra section) of an int table."""
+        off = len(self.I_extra)
+        self.I_extra.extend(int(x) for x in values)
+        return off
+
+    # --- instructions ------------------------------------------------------------
+
+    def pos(self) -> int:
+        """Absolute position in I of the next instruction."""
+        return HEADER + len(self.code)
+
+    def ins(self, op: int, a: int = 0, b: int = 0, c: int = 0) -> int:
+        p = len(self.code)
+        self.code += [op, a, b, c]
+        return p
+
+    def truncate(self, n: int) -> None:
+        """Drop the instructions from code index n on."""
+        del self.code[n:]
+        self.sums = [q for q in self.sums if q < n]
+
+    def patch(self, p: int, target: int) -> None:
+        self.code[p + 1] = target
+
+    def addr(self, ref: Ref) -> int:
+        return addr(ref.layer, ref.index, self.ns, self.ni)
+
+    # --- expressions -------------------------------------------------------------
+
+    def expression(self, e: Expr, want: str, earlier: tuple = ()) -> int:
+        """The id of ``e`` compiled as a truth value (``bool``), a number (``num``) or as it is (``any``).
+
+        ``earlier``: the probabilities of the rule's outcomes before this one; a
+        subexpression equal to one of them reads the value computed for it.
+        """
+        subst = _shared(e, earlier) if earlier else {}
+        key = (id(e), want, tuple((i, id(earlier[i])) for i in sorted(set(subst.values()))))
+        hit = self._memo.get(key)
+        if hit is not None:
+            return hit[0]
+        start = self.pos()
+        self.subst = subst
+        try:
+            kind = self.emit(e)
+        finally:
+            self.subst = {}
+        if want == "bool":
+            self.to_bool(kind)
+        elif want == "num":
+            self.to_num(kind)
+        end = self.pos()
+        self.longest = max(self.longest, (end - start) // 4 + 1)
+        if self.columns:
+            self.depth = max(self.depth, _depth(self.code[start - HEADER:end - HEADER]))
+        eid = len(self.exprs)
+        self.exprs.append((start, end))
+        self._memo[key] = (eid, kind)
+        self._keep.append(e)
+        return eid
+
+    def instructions(self, eid: int) -> list[list[int]]:
+        start, end = self.exprs[eid]
+        return [self.code[p - HEADER:p - HEADER + 4] for p in range(start, end, 4)]
+
+    def test(self, eid: int) -> list[int]:
+        """How a condition is tested without the stack machine: (TEST_VAR, addr, index): a variable has a
+        value; (TEST_CONST, truth, 0); else (TEST_EVAL, 0, 0)."""
+        code = self.instructions(eid)
+        if len(code) == 1:
+            op, a, b, _ = code[0]
+            if op in (OP_BOOLREF, OP_EQK):
+                return [TEST_VAR, a, b]
+            if op == OP_VARN:
+                return [TEST_NVAR, a, b]
+            if op == OP_CONST:
+                return [TEST_CONST, int(self.F[a] != 0.0), 0]
+        return [TEST_EVAL, 0, 0]
+
+    def shortcut(self, eid: int) -> list[int]:
+        """(1, F index) for a constant number, else (0, 0)."""
+        code = self.instructions(eid)
+        if len(code) == 1 and code[0][0] == OP_CONST:
+            return [1, code[0][1]]
+        return [0, 0]
+
+    def kind_of(self, e: Expr) -> str:
+        """The kind of an expression compiled with ``any``."""
+        return self._memo[(id(e), "any", ())][1]
+
+    def to_bool(self, kind: str) -> None:
+        if kind == NUM:
+            self.ins(OP_TRUTH)
+        elif kind != BOOL:
+            raise Unsupported("a term is used where a truth value is needed")
+
+    def to_num(self, kind: str) -> None:
+        if kind == SYM:
+            raise Unsupported("a term is used where a number is needed")
+        # a truth value is 0/1 already
+
+    def bool(self, e: Expr) -> None:
+        self.to_bool(self.emit(e))
+
+    def num(self, e: Expr) -> None:
+        self.to_num(self.emit(e))
+
+    def var_test(self, e: Expr):
+        """(addr, index, negated) when ``e`` only tests a variable's value (x, x == k, not ...), else None."""
+        if self.subst and id(e) in self.subst:
+            return None
+        neg = False
+        if isinstance(e, Not):
+            if self.subst and id(e.arg) in self.subst:
+                return None
+            neg, e = True, e.arg
+        if isinstance(e, Ref):
+            t = self.tables.layer(e.layer)[e.index]
+            return (self.addr(e), t.true_index, neg) if t.kind == BOOL else None
+        if isinstance(e, Cmp) and e.op == "==" and isinstance(e.left, Ref) and isinstance(e.right, Const):
+            return self.addr(e.left), self._const_index(e.left, e.right.value), neg
+        return None
+
+    def _const_index(self, ref: Ref, v) -> int:
+        t = self.tables.layer(ref.layer)[ref.index]
+        k = t.index_of_value(v) if v is not UNDEF else -1
+        if t.kind == BOOL and not isinstance(v, bool) and is_numeric(v):
+            k = t.index_of_value(bool(v)) if v in (0, 1) else -1
+        return k
+
+    def emit(self, e: Expr) -> str:
+        if self.subst:
+            i = self.subst.get(id(e))
+            if i is not None:
+                self.ins(OP_LOADP, i)
+                return NUM
+        if isinstance(e, Const):
+            v = e.value
+            if v is UNDEF:
+                self.ins(OP_CONST, self.const(-1.0))
+                return SYM
+            if isinstance(v, bool):
+                self.ins(OP_CONST, self.const(1.0 if v else 0.0))
+                return BOOL
+            if is_numeric(v):
+                self.ins(OP_CONST, self.const(float(v)))
+                return NUM
+            self.ins(OP_CONST, self.const(float(self.tables.symbol(v))))
+            return SYM
+        if isinstance(e, Ref):
+            t = self.tables.layer(e.layer)[e.index]
+            if t.kind == BOOL:
+                self.ins(OP_BOOLREF, self.addr(e), t.true_index)
+                return BOOL
+            self.ins(OP_CODEREF, self.addr(e), self.codes(e.layer, e.index))
+            return t.kind
+        if isinstance(e, Defined):
+            t = self.tables.layer(e.ref.layer)[e.ref.index]
+            self.ins(OP_DEFINED, self.addr(e.ref), t.size)
+            return BOOL
+        if isinstance(e, Not):
+            vt = self.var_test(e)
+            if vt is not None:
+                self.ins(OP_VARN, vt[0], vt[1])
+                return BOOL
+            self.bool(e.arg)
+            self.ins(OP_NOT)
+            return BOOL
+        if isinstance(e, (And, Or)) and self.columns:
+            self.bool(e.args[0])
+            for a in e.args[1:]:
+                self.bool(a)
+                self.ins(OP_AND2 if isinstance(e, And) else OP_OR2)
+            return BOOL
+        if isinstance(e, (And, Or)):
+            is_and = isinstance(e, And)
+            jump = OP_JF_KEEP if is_and else OP_JT_KEEP
+            holes = []
+            for a in e.args[:-1]:
+                vt = self.var_test(a)
+                if vt is None:
+                    self.bool(a)
+                    holes.append(self.ins(jump))
+                else:  # test and jump in one: push the decided value only when jumping
+                    fused = (OP_JFNV if vt[2] else OP_JFV) if is_and else (OP_JTNV if vt[2] else OP_JTV)
+                    holes.append(self.ins(fused, 0, vt[0], vt[1]))
+            self.bool(e.args[-1])
+            for h in holes:
+                self.patch(h, self.pos())
+            return BOOL
+        if isinstance(e, Cmp):
+            self._cmp(e)
+            return BOOL
+        if isinstance(e, Arith):
+            op = ARITH_OPS.get(e.op)
+            if op is None:
+                raise Unsupported(f"unknown operator {e.op}")
+            args = e.args
+            k0 = _number(args[0])
+            if k0 is not None and len(args) > 1 and _number(args[1]) is None:
+                self.num(args[1])  # K op x: the same float as computed left to right
+                self.ins(ARITH_RK[e.op], self.const(k0))
+                rest = args[2:]
+            else:
+                run = 0
+                if op == OP_ADD:
+                    while run < len(args) and self._bool_ref(args[run]):
+                        run += 1
+                if run >= 2:  # a count of truth-valued variables, summed in order
+                    pairs = []
+                    for a in args[:run]:
+                        pairs += [self.addr(a), self.tables.layer(a.layer)[a.index].true_index]
+                    self.sums.append(self.ins(OP_SUMB, self.extra(pairs), run))
+                    rest = args[run:]
+                else:
+                    self.num(args[0])
+                    rest = args[1:]
+            for a in rest:
+                k = _number(a)
+                if k is not None:
+                    self.ins(ARITH_K[e.op], self.const(k))
+                elif op == OP_ADD and isinstance(a, Ref) and self.tables.layer(a.layer)[a.index].kind == BOOL:
+                    self.ins(OP_ADDB, self.addr(a), self.tables.layer(a.layer)[a.index].true_index)
+                else:
+                    self.num(a)
+                    self.ins(op)
+            return NUM
+        if isinstance(e, Neg):
+            self.num(e.arg)
+            self.ins(OP_NEG)
+            return NUM
+        if isinstance(e, Ite) and self.columns:
+            self.bool(e.cond)
+            kt = self.emit(e.then_)
+            kf = self.emit(e.else_)
+            self.ins(OP_SELECT)
+            if kt != kf:
+                if SYM in (kt, kf):
+                    raise Unsupported("if-then-else mixes a term with a number")
+                return NUM
+            return kt
+        if isinstance(e, Ite):
+            self.bool(e.cond)
+            hole = self.ins(OP_JF)
+            kt = self.emit(e.then_)
+            out = self.ins(OP_JMP)
+            self.patch(hole, self.pos())
+            kf = self.emit(e.else_)
+            self.patch(out, self.pos())
+            if kt != kf:
+                if SYM in (kt, kf):
+                    raise Unsupported("if-then-else mixes a term with a number")
+                return NUM  # a truth value is its number already
+            return kt
+        if isinstance(e, Call):
+            n = len(e.args)
+            if e.fn in UNARY_CODES:
+                if n != 1:
+                    for a in e.args:
+                        self.num(a)
+                    raise Unsupported(f"{e.fn} takes one argument")
+                self.num(e.args[0])
+                self.ins(OP_CALL1, UNARY_CODES[e.fn])
+                return NUM
+            if e.fn in ("min", "max"):
+                op = OP_MIN if e.fn == "min" else OP_MAX
+                self.num(e.args[0])
+                for a in e.args[1:]:
+                    self.num(a)
+                    self.ins(op)
+                return NUM
+            if e.fn in BINARY_OPS and n == 2:
+                self.num(e.args[0])
+                self.num(e.args[1])
+                self.ins(BINARY_OPS[e.fn])
+                return NUM
+            raise Unsupported(f"unknown function {e.fn}/{n}")
+        raise Unsupported(f"not an expression: {e!r}")
+
+    def _bool_ref(self, e: Expr) -> bool:
+        return isinstance(e, Ref) and self.tables.layer(e.layer)[e.index].kind == BOOL and not (
+            self.subst and id(e) in self.subst)
+
+    def _cmp(self, e: Cmp) -> None:
+        op = e.op
+        if isinstance(e.left, Ref) and isinstance(e.right, Const) and op in ("==", "!="):
+            t = self.tables.layer(e.left.layer)[e.left.index]
+            v = e.right.value
+            k = t.index_of_value(v) if v is not UNDEF else -1
+            if t.kind == BOOL and not isinstance(v, bool) and is_numeric(v):
+                k = t.index_of_value(bool(v)) if v in (0, 1) else -1
+            self.ins(OP_EQK if op == "==" else OP_NEK, self.addr(e.left), k, t.size)
+            return
+        if op not in CMP_OPS:
+            raise Unsupported(f"unknown comparison {op}")
+        mark = len(self.code)
+        kl = self.emit(e.left)
+        left_end = len(self.code)
+        kr = self.emit(e.right)
+        if SYM in (kl, kr):
+            if kl != kr:
+                if op == "==":  # a term never equals a number: neither side is evaluated
+                    self.truncate(mark)
+                    self.ins(OP_CONST, self.const(0.0))
+                    return
+                right = self.code[left_end:]
+                del self.code[left_end:]
+                self.ins(OP_DEFK, KIND_CODES[kl])
+                shift = len(self.code) - left_end
+                self.code += _relocate(right, shift, HEADER + left_end)
+                self.sums = [q + shift if q >= left_end else q for q in self.sums]
+                self.ins(OP_DEFK, KIND_CODES[kr])
+                self.ins(OP_AND2)
+                return
+            if op not in ("==", "!="):
+                raise Unsupported(f"terms cannot be compared with {op}")
+            self.ins(OP_SYMEQ if op == "==" else OP_SYMNE)
+            return
+        if kl == BOOL and kr == BOOL:
+            self.ins(CMP_OPS[op])
+            return
+        k = _number(e.right)
+        if k is not None:  # x op K
+            self.truncate(left_end)
+            self.ins(CMP_K[op], self.const(k))
+            return
+        self.ins(OP_NEN if op == "!=" else CMP_OPS[op])
+
+
+_JUMPS = (OP_JF_KEEP, OP_JT_KEEP, OP_JF, OP_JMP, OP_JFV, OP_JFNV, OP_JTV, OP_JTNV)
+
+
+_PUSH = {OP_BOOLREF, OP_EQK, OP_CONST, OP_CODEREF, OP_LOADP, OP_NEK, OP_DEFINED, OP_VARN, OP_SUMB}
+_POP1 = {OP_ADD, OP_MUL, OP_SUB, OP_LT, OP_LE, OP_GT, OP_GE, OP_EQ, OP_NEN, OP_NE, OP_SYMEQ, OP_SYMNE, OP_AND2,
+         OP_OR2, OP_DIV, OP_MIN, OP_MAX, OP_POW, OP_MOD, OP_FDIV, OP_LOGB}
+
+
+def _depth(code: list[int]) -> int:
+    """The deepest stack of jump-free code."""
+    d = best = 0
+    for p in range(0, len(code), 4):
+        op = code[p]
+        if op in _PUSH:
+            d += 1
+        elif op in _POP1:
+            d -= 1
+        elif op == OP_SELECT:
+            d -= 2
+        elif op in _JUMPS:
+            raise AssertionError("the column form has no jumps")
+        best = max(best, d)
+    return best
+
+
+def _number(e: Expr) -> float | None:
+    """The float of a constant number or truth value (None for anything else)."""
+    if isinstance(e, Const) and e.value is not UNDEF and (isinstance(e.value, bool) or is_numeric(e.value)):
+        return float(e.value)
+    return None
+
+
+SHARE_LIMIT = 4000  # nodes of a probability searched for the earlier ones (beyond, no sharing)
+
+
+def _shared(e: Expr, earlier: tuple) -> dict[int, int]:
+    """Nodes of ``e`` equal to one of the ``earlier`` expressions (not constants or bare variables): id -> index."""
+    wanted = [(i, x) for i, x in enumerate(earlier) if not isinstance(x, (Const, Ref))]
+    if not wanted:
+        return {}
+    out: dict[int, int] = {}
+    stack = [e]
+    seen = 0
+    while stack:
+        node = stack.pop()
+        seen += 1
+        if seen > SHARE_LIMIT:
+            return {}
+        for i, x in wanted:
+            if node is x or (type(node) is type(x) and node == x):
+                out[id(node)] = i
+                break
+        else:
+            stack.extend(node.children())
+    return out
+
+
+def _relocate(code: list[int], shift: int, origin: int) -> list[int]:
+    """Instructions moved ``shift`` ints later: their jump targets (at or after ``origin``) follow."""
+    out = list(code)
+    for p in range(0, len(out), 4):
+        if out[p] in _JUMPS and out[p + 1] >= origin:
+            out[p + 1] += shift
+    return out
+
+
+def _reads_branches(reward: Reward) -> bool:
+    for term in reward.terms:
+        for e in (term.condition, term.value):
+            if any(ref.layer in (Layer.INTERM, Layer.NEXT) for ref in refs(e)):
+                return True
+    return False
+
+
+def translate(model: Model, tables: Tables | None = None, columns: bool = False) -> Program:
+    """The tables of ``model`` (raises :class:`Unsupported` where the code generator does).
+
+    ``columns``: the jump-free form the batched step runs over many rows at once.
+    """
+    tables = tables or Tables(model)
+    ns, ni = len(model.state_vars), len(model.interm_vars)
+    na, nact = len(model.action_vars), len(model.actions)
+    w = _Writer(tables, ns, ni, columns)
+    doms = [v.domain for v in model.action_vars]
+
+    # decision lists, interm first: rules (int rows), outcomes; then the per-variable header
+    cpd_rows: list[list[int]] = []
+    rules: list[int] = []
+    outs: list[int] = []  # relative offsets, fixed up below
+    K = 1
+    cpds = [(c, tables.interm[k], k) for k, c in enumerate(model.interm_cpds)]
+    cpds += [(c, tables.state[j], j) for j, c in enumerate(model.next_cpds)]
+    for cpd, t, index in cpds:
+        first = len(rules) // RULE_WIDTH
+        for rule in cpd.rules:
+            K = max(K, len(rule.dist.outcomes))
+            cond = w.expression(rule.condition, "bool")
+            const = all(isinstance(o.prob, Const) and isinstance(o.value, Const) for o in rule.dist.outcomes)
+            off = len(outs)
+            if const:
+                n = 0
+                for o in rule.dist.outcomes:
+                    k = t.index_of_value(o.value.value)
+                    if k < 0:
+                        raise Unsupported(f"a value outside the domain of {t.var}")
+                    p = float(o.prob.value)
+                    if p > 0:
+                        outs += [k, w.const(p)]
+                        n += 1
+                rules += [cond, RULE_CONST, n, off] + w.test(cond)
+                continue
+            for oi, o in enumerate(rule.dist.outcomes):
+                if isinstance(o.value, Const):
+                    k = t.index_of_value(o.value.value)
+                    if k < 0:
+                        raise Unsupported(f"a value outside the domain of {t.var}")
+                    row = [VAL_CONST, k, 0, -1]
+                else:
+                    v = w.expression(o.value, "any")
+                    vk = w.kind_of(o.value)
+                    row = _value_mode(w, t, vk) + [v]
+                outs += row + [w.expression(o.prob, "num", tuple(x.prob for x in rule.dist.outcomes[:oi]))]
+            rules += [cond, RULE_COMPUTED, len(rule.dist.outcomes), off] + w.test(cond)
+        d = cpd.default
+        kind = _DEFAULTS[d.kind]
+        arg = 0
+        if d.kind is DefaultKind.PERSIST:
+            arg = index
+        elif d.kind is DefaultKind.UNDEF:
+            arg = t.size
+        elif d.kind is DefaultKind.VALUE:
+            arg = t.index_of_value(d.value)
+        cpd_rows.append([first, len(cpd.rules), kind, arg, 0])
+
+    pre: list[int] = []  # per action: its precondition and the precondition's test
+    for a in model.actions:
+        e = w.expression(specialize(a.precondition, a.assignment, doms), "bool")
+        pre += [e] + w.test(e)
+    term = w.expression(model.terminal, "bool")
+
+    def reward_rows(reward: Reward) -> list[int]:
+        row = [MODE_ADDITIVE if reward.mode is RewardMode.ADDITIVE else MODE_FIRST, len(reward.terms)]
+        for t in reward.terms:
+            c, v = w.expression(t.condition, "bool"), w.expression(t.value, "num")
+            row += [c, v] + w.test(c) + w.shortcut(v)
+        return row
+
+    rew = reward_rows(model.reward)
+    trew = reward_rows(specialize_reward(model.terminal_reward, None, doms))
+
+    # layout: header, code, extra tables, expressions, decision lists, rules, outcomes, preconditions, rewards
+    code_end = HEADER + len(w.code)
+    extra_off = code_end
+    exprs_off = extra_off + len(w.I_extra)
+    cpds_off = exprs_off + 2 * len(w.exprs)
+    rules_off = cpds_off + CPD_WIDTH * len(cpd_rows)
+    outs_off = rules_off + len(rules)
+    pre_off = outs_off + len(outs)
+    rew_off = pre_off + len(pre)
+    trew_off = rew_off + len(rew)
+    size = trew_off + len(trew)
+    I = np.zeros(size, dtype=np.int64)
+    I[H_NS], I[H_NI], I[H_NA], I[H_NACT] = ns, ni, na, nact
+    I[H_K], I[H_STACK] = K, (w.depth if columns else w.longest) + 1
+    I[H_EXPRS], I[H_CPDS], I[H_PRE], I[H_TERM] = exprs_off, cpds_off, pre_off, term
+    I[H_REW], I[H_TREW], I[H_NVALS] = rew_off, trew_off, 2 * ns + ni + na + 1
+    for q in w.sums:  # their tables sit in the extra section
+        w.code[q + 1] += extra_off
+    I[HEADER:code_end] = w.code
+    I[extra_off:exprs_off] = w.I_extra
+    if w.exprs:
+        I[exprs_off:cpds_off] = np.array(w.exprs, dtype=np.int64).ravel()
+    rule_arr = np.array(rules, dtype=np.int64).reshape(-1, RULE_WIDTH)
+    for r in range(rule_arr.shape[0]):
+        rule_arr[r, 3] += outs_off
+    out_arr = np.array(outs, dtype=np.int64)
+    # computed outcomes: the SYM and NUM modes point into the extra section
+    for r in range(rule_arr.shape[0]):
+        if rule_arr[r, 1] != RULE_COMPUTED:
+            continue
+        base = int(rule_arr[r, 3]) - outs_off
+        for i in range(int(rule_arr[r, 2])):
+            o = base + OUT_WIDTH * i
+            if out_arr[o] == VAL_SYM:
+                out_arr[o + 1] += extra_off
+            elif out_arr[o] == VAL_NUM:
+                out_arr[o + 2] += extra_off
+    for row in cpd_rows:
+        row[0] = rules_off + RULE_WIDTH * row[0]
+    if cpd_rows:
+        I[cpds_off:rules_off] = np.array(cpd_rows, dtype=np.int64).ravel()
+    I[rules_off:outs_off] = rule_arr.ravel()
+    I[outs_off:pre_off] = out_arr
+    I[pre_off:rew_off] = pre
+    I[rew_off:trew_off] = rew
+    I[trew_off:size] = trew
+    F = np.array(w.F if w.F else [0.0], dtype=np.float64)
+    branch = tuple(_reads_branches(specialize_reward(model.reward, a.assignment, doms)) for a in model.actions)
+    return Program(I, F, ni, ns, int(I[H_NVALS]), K, int(I[H_STACK]), branch)
+
+
+def _value_mode(w: _Writer, t, vk: str) -> list[int]:
+    """How a computed value becomes the variable's index: (mode, a, b), as codegen's ``_index_code``."""
+    if t.kind == SYM:
+        if vk != SYM:
+            raise Unsupported(f"a number is assigned to {t.var}, whose values are terms")
+        return [VAL_SYM, w.extra(t.sym_to_index), len(t.sym_to_index)]
+    if vk == SYM:
+        raise Unsupported(f"a term is assigned to {t.var}")
+    if t.kind == BOOL:
+        fi = t.var.domain.index(False) if False in t.var.domain else -1
+        return [VAL_BOOL, t.true_index, fi]
+    srt = len(w.F)
+    w.F.extend(float(x) for x in t.num_sorted)
+    return [VAL_NUM, srt, w.extra([t.size] + [int(x) for x in t.num_order])]  # the size, then the order

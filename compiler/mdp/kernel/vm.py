@@ -1,0 +1,1183 @@
+"""The generic evaluator: one numba program that runs any model from its tables (:mod:`.tables`).
+
+Compiled once per machine (numba's ``cache=True``, beside the text under
+the kernel cache folder, :func:`.load.cache_dir`) and loaded in a fraction
+of a second afterwards; a model costs only its translation to tables. The
+loops are :mod:`.drivers`' (the same branches in the same order, the same
+draws from the same uniforms), the expressions a stack machine over
+:mod:`.tables`' bytecode, so its results are codegen's and the
+interpreter's. :class:`VmModule` gives a model's tables the functions of a
+generated module, so :class:`.entries.Kernel` runs either alike.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from . import tables as T
+from .codegen import DEFAULT, ERR_DOMAIN, ERR_NORULE, ERR_PROB, ERR_SUM
+from .drivers import ERROR, FULL, OK, TOO_MANY
+from .load import load
+
+VSOURCE = '''
+
+# --- the column form: one instruction over a chunk of rows (the batched step) -------------
+
+
+@_hot
+def _veval(I, F, e, vals, st, pb, n):
+    """Expression e (jump-free code) over rows 0..n-1 of vals (NVALS, R): its values in st[0, :n]."""
+    q = I[H_EXPRS] + 2 * e
+    p = I[q]
+    end = I[q + 1]
+    sp = -1
+    while p < end:
+        op = I[p]
+        a = I[p + 1]
+        b = I[p + 2]
+        if op == {OP_BOOLREF} or op == {OP_EQK}:
+            sp += 1
+            col = vals[a]
+            out = st[sp]
+            for r in range(n):
+                out[r] = 1.0 if col[r] == b else 0.0
+        elif op == {OP_CONST}:
+            sp += 1
+            v = F[a]
+            out = st[sp]
+            for r in range(n):
+                out[r] = v
+        elif op == {OP_ADDB}:
+            col = vals[a]
+            out = st[sp]
+            for r in range(n):
+                out[r] = out[r] + (1.0 if col[r] == b else 0.0)
+        elif op == {OP_SUMB}:
+            sp += 1
+            out = st[sp]
+            col = vals[I[a]]
+            k = I[a + 1]
+            for r in range(n):
+                out[r] = 1.0 if col[r] == k else 0.0
+            for i in range(1, b):
+                col = vals[I[a + 2 * i]]
+                k = I[a + 2 * i + 1]
+                for r in range(n):
+                    out[r] = out[r] + (1.0 if col[r] == k else 0.0)
+        elif op == {OP_ADDK}:
+            v = F[a]
+            out = st[sp]
+            for r in range(n):
+                out[r] = out[r] + v
+        elif op == {OP_MULK}:
+            v = F[a]
+            out = st[sp]
+            for r in range(n):
+                out[r] = out[r] * v
+        elif op == {OP_DIVK}:
+            v = F[a]
+            out = st[sp]
+            for r in range(n):
+                out[r] = out[r] / v
+        elif op == {OP_SUBK}:
+            v = F[a]
+            out = st[sp]
+            for r in range(n):
+                out[r] = out[r] - v
+        elif op == {OP_RSUBK}:
+            v = F[a]
+            out = st[sp]
+            for r in range(n):
+                out[r] = v - out[r]
+        elif op == {OP_RDIVK}:
+            v = F[a]
+            out = st[sp]
+            for r in range(n):
+                out[r] = v / out[r]
+        elif op == {OP_CODEREF}:
+            sp += 1
+            col = vals[a]
+            out = st[sp]
+            for r in range(n):
+                out[r] = F[b + col[r]]
+        elif op == {OP_LOADP}:
+            sp += 1
+            src = pb[a]
+            out = st[sp]
+            for r in range(n):
+                out[r] = src[r]
+        elif op == {OP_VARN}:
+            sp += 1
+            col = vals[a]
+            out = st[sp]
+            for r in range(n):
+                out[r] = 1.0 if col[r] != b else 0.0
+        elif op == {OP_NEK}:
+            sp += 1
+            c = I[p + 3]
+            col = vals[a]
+            out = st[sp]
+            for r in range(n):
+                v = col[r]
+                out[r] = 1.0 if (v != b and v != c) else 0.0
+        elif op == {OP_DEFINED}:
+            sp += 1
+            col = vals[a]
+            out = st[sp]
+            for r in range(n):
+                out[r] = 1.0 if col[r] != b else 0.0
+        elif op == {OP_NOT}:
+            out = st[sp]
+            for r in range(n):
+                out[r] = 1.0 if out[r] == 0.0 else 0.0
+        elif op == {OP_TRUTH}:
+            out = st[sp]
+            for r in range(n):
+                x = out[r]
+                out[r] = 1.0 if (x == x and x != 0.0) else 0.0
+        elif op == {OP_NEG}:
+            out = st[sp]
+            for r in range(n):
+                out[r] = -out[r]
+        elif op == {OP_CALL1}:
+            out = st[sp]
+            for r in range(n):
+                out[r] = _call1(a, out[r])
+        elif op == {OP_DEFK}:
+            out = st[sp]
+            for r in range(n):
+                x = out[r]
+                if a == 0:
+                    out[r] = 1.0
+                elif a == 1:
+                    out[r] = 1.0 if x == x else 0.0
+                else:
+                    out[r] = 1.0 if x >= 0 else 0.0
+        elif op == {OP_LTK} or op == {OP_LEK} or op == {OP_GTK} or op == {OP_GEK} or op == {OP_EQF} or op == {OP_NENK}:
+            y = F[a]
+            out = st[sp]
+            for r in range(n):
+                x = out[r]
+                if op == {OP_LTK}:
+                    t = x < y
+                elif op == {OP_LEK}:
+                    t = x <= y
+                elif op == {OP_GTK}:
+                    t = x > y
+                elif op == {OP_GEK}:
+                    t = x >= y
+                elif op == {OP_EQF}:
+                    t = x == y
+                else:
+                    t = x != y and x == x and y == y
+                out[r] = 1.0 if t else 0.0
+        elif op == {OP_SELECT}:
+            c = st[sp - 2]
+            t = st[sp - 1]
+            f = st[sp]
+            for r in range(n):
+                c[r] = t[r] if c[r] != 0.0 else f[r]
+            sp -= 2
+        else:  # a binary operation: st[sp - 1] op st[sp]
+            x = st[sp - 1]
+            y = st[sp]
+            sp -= 1
+            if op == {OP_ADD}:
+                for r in range(n):
+                    x[r] = x[r] + y[r]
+            elif op == {OP_MUL}:
+                for r in range(n):
+                    x[r] = x[r] * y[r]
+            elif op == {OP_SUB}:
+                for r in range(n):
+                    x[r] = x[r] - y[r]
+            elif op == {OP_DIV}:
+                for r in range(n):
+                    x[r] = x[r] / y[r]
+            elif op == {OP_AND2}:
+                for r in range(n):
+                    x[r] = 1.0 if (x[r] != 0.0 and y[r] != 0.0) else 0.0
+            elif op == {OP_OR2}:
+                for r in range(n):
+                    x[r] = 1.0 if (x[r] != 0.0 or y[r] != 0.0) else 0.0
+            else:
+                for r in range(n):
+                    x[r] = _binary(op, x[r], y[r])
+        p += 4
+
+
+@_hot
+def _binary(op, x, y):
+    if op == {OP_LT}:
+        return 1.0 if x < y else 0.0
+    if op == {OP_LE}:
+        return 1.0 if x <= y else 0.0
+    if op == {OP_GT}:
+        return 1.0 if x > y else 0.0
+    if op == {OP_GE}:
+        return 1.0 if x >= y else 0.0
+    if op == {OP_EQ}:
+        return 1.0 if x == y else 0.0
+    if op == {OP_NEN}:
+        return 1.0 if (x != y and x == x and y == y) else 0.0
+    if op == {OP_NE}:
+        return 1.0 if x != y else 0.0
+    if op == {OP_SYMEQ}:
+        return 1.0 if (x == y and x >= 0 and y >= 0) else 0.0
+    if op == {OP_SYMNE}:
+        return 1.0 if (x != y and x >= 0 and y >= 0) else 0.0
+    if op == {OP_MIN}:
+        return np.minimum(x, y)
+    if op == {OP_MAX}:
+        return np.maximum(x, y)
+    if op == {OP_POW}:
+        return np.power(x, y)
+    if op == {OP_MOD}:
+        return np.mod(x, y)
+    if op == {OP_FDIV}:
+        return np.floor_divide(x, y)
+    return np.log(x) / np.log(y)
+
+
+@_hot
+def _vtest(I, F, q, e, vals, st, n, todo, hit):
+    """Rows (among todo) whose condition holds into hit; whether any does. q: the test's (kind, a, b)."""
+    t = I[q]
+    a = I[q + 1]
+    b = I[q + 2]
+    anyhit = False
+    if t == {TEST_CONST}:
+        for r in range(n):
+            hit[r] = todo[r] and a != 0
+            anyhit = anyhit or hit[r]
+        return anyhit
+    if t == {TEST_VAR} or t == {TEST_NVAR}:
+        col = vals[a]
+        eq = t == {TEST_VAR}
+        for r in range(n):
+            h = todo[r] and ((col[r] == b) == eq)
+            hit[r] = h
+            anyhit = anyhit or h
+        return anyhit
+    _veval(I, F, e, vals, st, st, n)
+    res = st[0]
+    for r in range(n):
+        h = todo[r] and res[r] != 0.0
+        hit[r] = h
+        anyhit = anyhit or h
+    return anyhit
+
+
+@_hot
+def _vdist(I, F, pos, vals, st, n, todo, hit, tk, tp, ok, op, cnt):
+    """Outcomes of variable pos over rows 0..n-1 into ok/op (K, R) and cnt; -1, or a row in error."""
+    c = I[H_CPDS] + {CPD_WIDTH} * pos
+    first = I[c]
+    for r in range(n):
+        todo[r] = True
+    left = n
+    for i in range(I[c + 1]):
+        if left == 0:
+            break
+        q = first + {RULE_WIDTH} * i
+        if not _vtest(I, F, q + 4, I[q], vals, st, n, todo, hit):
+            continue
+        nout = I[q + 2]
+        o = I[q + 3]
+        if I[q + 1] == {RULE_CONST}:
+            for r in range(n):
+                if hit[r]:
+                    if nout == 0:
+                        return r
+                    for j in range(nout):
+                        ok[j, r] = I[o + 2 * j]
+                        op[j, r] = F[I[o + 2 * j + 1]]
+                    cnt[r] = nout
+                    todo[r] = False
+                    left -= 1
+            continue
+        for j in range(nout):
+            w = o + {OUT_WIDTH} * j
+            mode = I[w]
+            kr = tk[j]
+            if mode == {VAL_CONST}:
+                k = I[w + 1]
+                for r in range(n):
+                    kr[r] = k
+            else:
+                _veval(I, F, I[w + 3], vals, st, tp, n)
+                res = st[0]
+                a = I[w + 1]
+                b = I[w + 2]
+                for r in range(n):
+                    if hit[r]:
+                        kr[r] = _index(I, F, mode, a, b, res[r])
+            _veval(I, F, I[w + 4], vals, st, tp, n)
+            res = st[0]
+            pr = tp[j]
+            for r in range(n):
+                pr[r] = res[r]
+        for r in range(n):
+            if not hit[r]:
+                continue
+            tot = 0.0
+            for j in range(nout):
+                pj = tp[j, r]
+                if pj != 0 and tk[j, r] < 0:
+                    return r
+                if pj < -1e-12 or pj != pj:
+                    return r
+                tot += pj
+            if abs(tot - 1.0) > 1e-9:
+                return r
+            m = 0
+            for j in range(nout):
+                if tp[j, r] > 0:
+                    ok[m, r] = tk[j, r]
+                    op[m, r] = tp[j, r]
+                    m += 1
+            if m == 0:
+                return r
+            cnt[r] = m
+            todo[r] = False
+            left -= 1
+    if left > 0:
+        kind = I[c + 2]
+        arg = I[c + 3]
+        for r in range(n):
+            if todo[r]:
+                if kind == {DEF_ERROR}:
+                    return r
+                ok[0, r] = vals[arg, r] if kind == {DEF_PERSIST} else arg
+                op[0, r] = 1.0
+                cnt[r] = 1
+    return -1
+
+
+@_hot
+def _vreward(I, F, off, vals, st, n, todo, hit, total):
+    first = I[off] == {MODE_FIRST}
+    for r in range(n):
+        total[r] = 0.0
+        todo[r] = True
+    for i in range(I[off + 1]):
+        q = off + 2 + {TERM_WIDTH} * i
+        if not _vtest(I, F, q + 2, I[q], vals, st, n, todo, hit):
+            continue
+        if I[q + 5] == 1:
+            v = F[I[q + 6]]
+            for r in range(n):
+                if hit[r]:
+                    if first:
+                        total[r] = v
+                        todo[r] = False
+                    else:
+                        total[r] += v
+        else:
+            _veval(I, F, I[q + 1], vals, st, st, n)
+            res = st[0]
+            for r in range(n):
+                if hit[r]:
+                    if first:
+                        total[r] = res[r]
+                        todo[r] = False
+                    else:
+                        total[r] += res[r]
+        if not first:
+            for r in range(n):
+                todo[r] = True
+
+
+CHUNK = 256
+
+
+@_jit
+def vstep_rows(I, F, K, D, states, actions, assign, u, nxt_out, itm_out, rew_out):
+    """step_rows on the column form: chunks of rows, each instruction over a whole chunk."""
+    R = CHUNK
+    N = states.shape[0]
+    ns = I[H_NS]
+    ni = I[H_NI]
+    nv = ns + ni
+    base = 2 * ns + ni
+    na1 = assign.shape[1]
+    vals = np.zeros((I[H_NVALS], R), np.int64)
+    st = np.empty((D, R))
+    tk = np.empty((K, R), np.int64)
+    tp = np.empty((K, R))
+    ok = np.empty((K, R), np.int64)
+    op = np.empty((K, R))
+    cnt = np.empty(R, np.int64)
+    todo = np.empty(R, np.bool_)
+    hit = np.empty(R, np.bool_)
+    rew = np.empty(R)
+    for lo in range(0, N, R):
+        n = min(R, N - lo)
+        for r in range(n):
+            for j in range(ns):
+                vals[j, r] = states[lo + r, j]
+            a = actions[lo + r]
+            for j in range(na1):
+                vals[base + j, r] = assign[a, j]
+        for j in range(ns, ns + nv):
+            for r in range(n):
+                vals[j, r] = 0
+        for pos in range(nv):
+            bad = _vdist(I, F, pos, vals, st, n, todo, hit, tk, tp, ok, op, cnt)
+            if bad >= 0:
+                return lo + bad
+            out = vals[ns + pos]
+            for r in range(n):
+                c = cnt[r]
+                tot = 0.0
+                for i in range(c):
+                    tot += op[i, r]
+                target = u[pos, lo + r] * tot
+                acc = 0.0
+                v = ok[c - 1, r]
+                for i in range(c):
+                    acc += op[i, r]
+                    if acc > target:
+                        v = ok[i, r]
+                        break
+                out[r] = v
+        _vreward(I, F, I[H_REW], vals, st, n, todo, hit, rew)
+        for r in range(n):
+            for j in range(ni):
+                itm_out[lo + r, j] = vals[ns + j, r]
+            for j in range(ns):
+                nxt_out[lo + r, j] = vals[ns + ni + j, r]
+            rew_out[lo + r] = rew[r]
+    return -1
+'''
+
+SOURCE = '''
+# the inner functions allocate nothing: compiled without numba's reference counting (no atomic
+# increments and decrements of the arrays they are handed, at every call)
+_hot = numba.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
+_hot_inline = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always", _nrt=False)
+
+H_NS, H_NI, H_NA, H_EXPRS, H_CPDS, H_PRE, H_TERM, H_REW, H_TREW, H_NVALS = {H_NS}, {H_NI}, {H_NA}, {H_EXPRS}, {H_CPDS}, {H_PRE}, {H_TERM}, {H_REW}, {H_TREW}, {H_NVALS}
+H_ASSIGN = {H_ASSIGN}
+DEFAULT = {DEFAULT}
+
+
+@_hot
+def _eval(I, F, e, vals, st, pb):
+    """The value of expression e on the row vals (a truth value as 0/1); pb: the rule's probabilities so far.
+
+    The top of the stack is kept in acc, the rest in st[:sp].
+    """
+    q = I[H_EXPRS] + 2 * e
+    p = I[q]
+    end = I[q + 1]
+    sp = 0
+    acc = 0.0
+    while p < end:
+        op = I[p]
+        if op == {OP_BOOLREF}:
+            st[sp] = acc
+            sp += 1
+            acc = 1.0 if vals[I[p + 1]] == I[p + 2] else 0.0
+        elif op == {OP_EQK}:
+            st[sp] = acc
+            sp += 1
+            acc = 1.0 if vals[I[p + 1]] == I[p + 2] else 0.0
+        elif op == {OP_CONST}:
+            st[sp] = acc
+            sp += 1
+            acc = F[I[p + 1]]
+        elif op == {OP_JFV}:
+            if vals[I[p + 2]] != I[p + 3]:
+                st[sp] = acc
+                sp += 1
+                acc = 0.0
+                p = I[p + 1]
+                continue
+        elif op == {OP_SUMB}:
+            st[sp] = acc
+            sp += 1
+            t = I[p + 1]
+            acc = 1.0 if vals[I[t]] == I[t + 1] else 0.0
+            for i in range(1, I[p + 2]):
+                if vals[I[t + 2 * i]] == I[t + 2 * i + 1]:
+                    acc = acc + 1.0
+                else:
+                    acc = acc + 0.0
+        elif op == {OP_VARN}:
+            st[sp] = acc
+            sp += 1
+            acc = 1.0 if vals[I[p + 1]] != I[p + 2] else 0.0
+        elif op == {OP_JFNV}:
+            if vals[I[p + 2]] == I[p + 3]:
+                st[sp] = acc
+                sp += 1
+                acc = 0.0
+                p = I[p + 1]
+                continue
+        elif op == {OP_JTV}:
+            if vals[I[p + 2]] == I[p + 3]:
+                st[sp] = acc
+                sp += 1
+                acc = 1.0
+                p = I[p + 1]
+                continue
+        elif op == {OP_JTNV}:
+            if vals[I[p + 2]] != I[p + 3]:
+                st[sp] = acc
+                sp += 1
+                acc = 1.0
+                p = I[p + 1]
+                continue
+        elif op == {OP_ADDB}:
+            if vals[I[p + 1]] == I[p + 2]:
+                acc = acc + 1.0
+            else:
+                acc = acc + 0.0
+        elif op == {OP_ADDK}:
+            acc = acc + F[I[p + 1]]
+        elif op == {OP_MULK}:
+            acc = acc * F[I[p + 1]]
+        elif op == {OP_CODEREF}:
+            st[sp] = acc
+            sp += 1
+            acc = F[I[p + 2] + vals[I[p + 1]]]
+        elif op == {OP_JF_KEEP}:
+            if acc == 0.0:
+                p = I[p + 1]
+                continue
+            sp -= 1
+            acc = st[sp]
+        elif op == {OP_JT_KEEP}:
+            if acc != 0.0:
+                p = I[p + 1]
+                continue
+            sp -= 1
+            acc = st[sp]
+        elif op == {OP_ADD}:
+            sp -= 1
+            acc = st[sp] + acc
+        elif op == {OP_MUL}:
+            sp -= 1
+            acc = st[sp] * acc
+        elif op == {OP_DIVK}:
+            acc = acc / F[I[p + 1]]
+        elif op == {OP_LOADP}:
+            st[sp] = acc
+            sp += 1
+            acc = pb[I[p + 1]]
+        elif op == {OP_NEK}:
+            v = vals[I[p + 1]]
+            st[sp] = acc
+            sp += 1
+            acc = 1.0 if (v != I[p + 2] and v != I[p + 3]) else 0.0
+        elif op == {OP_NOT}:
+            acc = 1.0 if acc == 0.0 else 0.0
+        elif op == {OP_SUB}:
+            sp -= 1
+            acc = st[sp] - acc
+        elif op == {OP_SUBK}:
+            acc = acc - F[I[p + 1]]
+        elif op == {OP_RSUBK}:
+            acc = F[I[p + 1]] - acc
+        elif op == {OP_LTK}:
+            acc = 1.0 if acc < F[I[p + 1]] else 0.0
+        elif op == {OP_LEK}:
+            acc = 1.0 if acc <= F[I[p + 1]] else 0.0
+        elif op == {OP_GTK}:
+            acc = 1.0 if acc > F[I[p + 1]] else 0.0
+        elif op == {OP_GEK}:
+            acc = 1.0 if acc >= F[I[p + 1]] else 0.0
+        elif op == {OP_EQF}:
+            acc = 1.0 if acc == F[I[p + 1]] else 0.0
+        elif op == {OP_NENK}:
+            y = F[I[p + 1]]
+            acc = 1.0 if (acc != y and acc == acc and y == y) else 0.0
+        elif op == {OP_LT}:
+            sp -= 1
+            acc = 1.0 if st[sp] < acc else 0.0
+        elif op == {OP_LE}:
+            sp -= 1
+            acc = 1.0 if st[sp] <= acc else 0.0
+        elif op == {OP_GT}:
+            sp -= 1
+            acc = 1.0 if st[sp] > acc else 0.0
+        elif op == {OP_GE}:
+            sp -= 1
+            acc = 1.0 if st[sp] >= acc else 0.0
+        elif op == {OP_EQ}:
+            sp -= 1
+            acc = 1.0 if st[sp] == acc else 0.0
+        elif op == {OP_NEN}:
+            sp -= 1
+            x = st[sp]
+            acc = 1.0 if (x != acc and x == x and acc == acc) else 0.0
+        elif op == {OP_NE}:
+            sp -= 1
+            acc = 1.0 if st[sp] != acc else 0.0
+        elif op == {OP_JF}:
+            t = acc
+            sp -= 1
+            acc = st[sp]
+            if t == 0.0:
+                p = I[p + 1]
+                continue
+        elif op == {OP_JMP}:
+            p = I[p + 1]
+            continue
+        elif op == {OP_TRUTH}:
+            acc = 1.0 if (acc == acc and acc != 0.0) else 0.0
+        elif op == {OP_DEFINED}:
+            st[sp] = acc
+            sp += 1
+            acc = 1.0 if vals[I[p + 1]] != I[p + 2] else 0.0
+        elif op == {OP_SYMEQ}:
+            sp -= 1
+            x = st[sp]
+            acc = 1.0 if (x == acc and x >= 0 and acc >= 0) else 0.0
+        elif op == {OP_SYMNE}:
+            sp -= 1
+            x = st[sp]
+            acc = 1.0 if (x != acc and x >= 0 and acc >= 0) else 0.0
+        elif op == {OP_DEFK}:
+            k = I[p + 1]
+            if k == 0:
+                acc = 1.0
+            elif k == 1:
+                acc = 1.0 if acc == acc else 0.0
+            else:
+                acc = 1.0 if acc >= 0 else 0.0
+        elif op == {OP_AND2}:
+            sp -= 1
+            acc = 1.0 if (st[sp] != 0.0 and acc != 0.0) else 0.0
+        elif op == {OP_DIV}:
+            sp -= 1
+            acc = st[sp] / acc
+        elif op == {OP_RDIVK}:
+            acc = F[I[p + 1]] / acc
+        elif op == {OP_NEG}:
+            acc = -acc
+        elif op == {OP_CALL1}:
+            acc = _call1(I[p + 1], acc)
+        elif op == {OP_MIN}:
+            sp -= 1
+            acc = np.minimum(st[sp], acc)
+        elif op == {OP_MAX}:
+            sp -= 1
+            acc = np.maximum(st[sp], acc)
+        elif op == {OP_POW}:
+            sp -= 1
+            acc = np.power(st[sp], acc)
+        elif op == {OP_MOD}:
+            sp -= 1
+            acc = np.mod(st[sp], acc)
+        elif op == {OP_FDIV}:
+            sp -= 1
+            acc = np.floor_divide(st[sp], acc)
+        elif op == {OP_LOGB}:
+            sp -= 1
+            acc = np.log(st[sp]) / np.log(acc)
+        p += 4
+    return acc
+
+
+@_hot
+def _call1(fn, x):
+    if fn == 0:
+        return np.exp(x)
+    if fn == 1:
+        return np.log(x)
+    if fn == 2:
+        return np.sqrt(x)
+    if fn == 3:
+        return np.abs(x)
+    if fn == 4:
+        return np.sign(x)
+    if fn == 5:
+        return np.floor(x)
+    if fn == 6:
+        return np.ceil(x)
+    if fn == 7:
+        return np.rint(x)
+    if fn == 8:
+        return np.sin(x)
+    if fn == 9:
+        return np.cos(x)
+    if fn == 10:
+        return np.tan(x)
+    if fn == 11:
+        return np.arcsin(x)
+    if fn == 12:
+        return np.arccos(x)
+    if fn == 13:
+        return np.arctan(x)
+    if fn == 14:
+        return np.sinh(x)
+    if fn == 15:
+        return np.cosh(x)
+    return np.tanh(x)
+
+
+@_hot_inline
+def _finish(ok, op, n):
+    """Check n computed outcomes (as the interpreter does) and keep those of positive probability."""
+    tot = 0.0
+    for i in range(n):
+        p = op[i]
+        if p != 0 and ok[i] < 0:
+            return {ERR_DOMAIN}
+        if p < -1e-12 or p != p:
+            return {ERR_PROB}
+        tot += p
+    if abs(tot - 1.0) > 1e-9:
+        return {ERR_SUM}
+    m = 0
+    for i in range(n):
+        if op[i] > 0:
+            ok[m] = ok[i]
+            op[m] = op[i]
+            m += 1
+    return m
+
+
+@_hot_inline
+def _index(I, F, mode, a, b, v):
+    """The domain index of a computed value (-1 outside the domain)."""
+    if mode == {VAL_SYM}:
+        if v >= 0 and v < b:
+            return I[a + np.int64(v)]
+        return -1
+    if mode == {VAL_BOOL}:
+        if v != v:
+            return -1
+        return a if v != 0 else b
+    n = I[b]
+    for i in range(n):
+        if F[a + i] == v:
+            return I[b + 1 + i]
+    return -1
+
+
+@_hot
+def _dist(I, F, pos, vals, ok, op, st):
+    """Outcomes of variable pos (interm first) into ok/op: their count (+DEFAULT), or an error code."""
+    c = I[H_CPDS] + {CPD_WIDTH} * pos
+    first = I[c]
+    for i in range(I[c + 1]):
+        q = first + {RULE_WIDTH} * i
+        t = I[q + 4]
+        if t == {TEST_VAR}:
+            hit = vals[I[q + 5]] == I[q + 6]
+        elif t == {TEST_NVAR}:
+            hit = vals[I[q + 5]] != I[q + 6]
+        elif t == {TEST_CONST}:
+            hit = I[q + 5] != 0
+        else:
+            hit = _eval(I, F, I[q], vals, st, st) != 0.0
+        if hit:
+            n = I[q + 2]
+            o = I[q + 3]
+            if I[q + 1] == {RULE_CONST}:
+                for j in range(n):
+                    ok[j] = I[o + 2 * j]
+                    op[j] = F[I[o + 2 * j + 1]]
+                return n
+            for j in range(n):
+                w = o + {OUT_WIDTH} * j
+                mode = I[w]
+                if mode == {VAL_CONST}:
+                    ok[j] = I[w + 1]
+                else:
+                    ok[j] = _index(I, F, mode, I[w + 1], I[w + 2], _eval(I, F, I[w + 3], vals, st, op))
+                op[j] = _eval(I, F, I[w + 4], vals, st, op)
+            return _finish(ok, op, n)
+    kind = I[c + 2]
+    if kind == {DEF_PERSIST}:
+        ok[0] = vals[I[c + 3]]
+    elif kind == {DEF_ERROR}:
+        return {ERR_NORULE}
+    else:
+        ok[0] = I[c + 3]
+    op[0] = 1.0
+    return DEFAULT + 1
+
+
+@_hot
+def _reward(I, F, off, vals, st):
+    first = I[off] == {MODE_FIRST}
+    total = 0.0
+    for i in range(I[off + 1]):
+        q = off + 2 + {TERM_WIDTH} * i
+        t = I[q + 2]
+        if t == {TEST_VAR}:
+            hit = vals[I[q + 3]] == I[q + 4]
+        elif t == {TEST_NVAR}:
+            hit = vals[I[q + 3]] != I[q + 4]
+        elif t == {TEST_CONST}:
+            hit = I[q + 3] != 0
+        else:
+            hit = _eval(I, F, I[q], vals, st, st) != 0.0
+        if hit:
+            if I[q + 5] == 1:
+                v = F[I[q + 6]]
+            else:
+                v = _eval(I, F, I[q + 1], vals, st, st)
+            if first:
+                return v
+            total += v
+    return total
+
+
+@_hot_inline
+def _pick(ok, op, c, u):
+    tot = 0.0
+    for i in range(c):
+        tot += op[i]
+    target = u * tot
+    acc = 0.0
+    for i in range(c):
+        acc += op[i]
+        if acc > target:
+            return ok[i]
+    return ok[c - 1]
+
+
+@_hot
+def _step(I, F, vals, u, ok, op, st):
+    """Sample the intermediates and the next state of the row vals (cur and action set); (ok, reward)."""
+    ns = I[H_NS]
+    nv = I[H_NI] + ns
+    for j in range(ns, ns + nv):
+        vals[j] = 0
+    for pos in range(nv):
+        c = _dist(I, F, pos, vals, ok, op, st)
+        if c >= DEFAULT:
+            c -= DEFAULT
+        if c <= 0:
+            return False, 0.0
+        vals[ns + pos] = _pick(ok, op, c, u[pos])
+    return True, _reward(I, F, I[H_REW], vals, st)
+
+
+@_hot_inline
+def _set_row(I, vals, cur, act):
+    ns = I[H_NS]
+    for j in range(ns):
+        vals[j] = cur[j]
+    base = 2 * ns + I[H_NI]
+    for j in range(act.size):
+        vals[base + j] = act[j]
+
+
+@_jit
+def step_one(I, F, cur, act, u, W, FW):
+    """One state's successor into W[NS+NI:2NS+NI], its reward into FW[-1]; -1 when in error."""
+    nvals = I[H_NVALS]
+    k = (W.size - nvals)
+    vals = W[:nvals]
+    ok = W[nvals:]
+    op = FW[:k]
+    st = FW[k:FW.size - 1]
+    _set_row(I, vals, cur, act)
+    good, r = _step(I, F, vals, u, ok, op, st)
+    if not good:
+        return -1
+    FW[FW.size - 1] = r
+    return 0
+
+
+@_jit
+def step_rows(I, F, K, S, states, actions, assign, u, nxt_out, itm_out, rew_out):
+    """Sample every row's successor (u: (NV, n) uniforms); -1, or the first row in error."""
+    ns = I[H_NS]
+    ni = I[H_NI]
+    vals = np.zeros(I[H_NVALS], np.int64)
+    ok = np.empty(K, np.int64)
+    op = np.empty(K)
+    st = np.empty(S)
+    ur = np.empty(ns + ni)
+    for r in range(states.shape[0]):
+        for pos in range(ns + ni):
+            ur[pos] = u[pos, r]
+        _set_row(I, vals, states[r], assign[actions[r]])
+        good, rew = _step(I, F, vals, ur, ok, op, st)
+        if not good:
+            return r
+        for j in range(ni):
+            itm_out[r, j] = vals[ns + j]
+        for j in range(ns):
+            nxt_out[r, j] = vals[ns + ni + j]
+        rew_out[r] = rew
+    return -1
+
+
+@_hot
+def _applicable(I, F, vals, out, st):
+    for a in range(out.size):
+        q = I[H_PRE] + {PRE_WIDTH} * a
+        t = I[q + 1]
+        if t == {TEST_CONST}:
+            out[a] = I[q + 2] != 0
+        elif t == {TEST_VAR}:
+            out[a] = vals[I[q + 2]] == I[q + 3]
+        elif t == {TEST_NVAR}:
+            out[a] = vals[I[q + 2]] != I[q + 3]
+        else:
+            out[a] = _eval(I, F, I[q], vals, st, st) != 0.0
+
+
+@_jit
+def step_action(I, F, cur, a, u, W, FW):
+    """step_one with action a's values read from I (rows appended at I[H_ASSIGN])."""
+    w = I[H_NA] + 1
+    off = I[H_ASSIGN] + a * w
+    return step_one(I, F, cur, I[off:off + w], u, W, FW)
+
+
+@_jit
+def applicable_w(I, F, cur, out, W, FW):
+    """applicable_one on the single-state entry's buffers (nothing allocated)."""
+    vals = W[:I[H_NVALS]]
+    for j in range(I[H_NS]):
+        vals[j] = cur[j]
+    _applicable(I, F, vals, out, FW)
+    return 0
+
+
+@_jit
+def applicable_one(I, F, S, cur, out):
+    vals = np.zeros(I[H_NVALS], np.int64)
+    st = np.empty(S)
+    for j in range(I[H_NS]):
+        vals[j] = cur[j]
+    _applicable(I, F, vals, out, st)
+    return 0
+
+
+@_jit
+def applicable_rows(I, F, S, states, out):
+    vals = np.zeros(I[H_NVALS], np.int64)
+    st = np.empty(S)
+    for r in range(states.shape[0]):
+        for j in range(I[H_NS]):
+            vals[j] = states[r, j]
+        _applicable(I, F, vals, out[r], st)
+    return 0
+
+
+@_jit
+def terminal_rows(I, F, S, states, term, trew):
+    vals = np.zeros(I[H_NVALS], np.int64)
+    st = np.empty(S)
+    for r in range(states.shape[0]):
+        for j in range(I[H_NS]):
+            vals[j] = states[r, j]
+        t = _eval(I, F, I[H_TERM], vals, st, st) != 0.0
+        term[r] = t
+        if t:
+            trew[r] = _reward(I, F, I[H_TREW], vals, st)
+    return 0
+
+
+@_jit
+def expand_rows(I, F, K, S, states, act, need_rew, lo, hi, out_rows, out_src, out_p, rsum, hits, maxb):
+    """Every successor branch of rows lo..hi under one action, depth first (drivers.expand_rows)."""
+    NS = I[H_NS]
+    NI = I[H_NI]
+    NV = NS + NI
+    cap = out_rows.shape[0]
+    vals = np.zeros(I[H_NVALS], np.int64)
+    st = np.empty(S)
+    okb = np.empty((max(NV, 1), K), np.int64)
+    opb = np.empty((max(NV, 1), K))
+    cnt = np.zeros(max(NV, 1), np.int64)
+    idx = np.zeros(max(NV, 1), np.int64)
+    probs = np.ones(max(NV, 1) + 1)
+    rowhits = np.zeros(max(NV, 1), np.int64)
+    base = 2 * NS + NI
+    for j in range(act.size):
+        vals[base + j] = act[j]
+    nb = 0
+    for r in range(lo, hi):
+        start = nb
+        rowhits[:] = 0
+        for j in range(NS):
+            vals[j] = states[r, j]
+        for j in range(NS, NS + NV):
+            vals[j] = 0
+        rs = 0.0
+        status = {OK}
+        if NV == 0:
+            if nb >= cap:
+                return r, start, {FULL}
+            out_src[nb] = r
+            out_p[nb] = 1.0
+            if need_rew:
+                rs += _reward(I, F, I[H_REW], vals, st)
+            nb += 1
+        else:
+            depth = 0
+            probs[0] = 1.0
+            fresh = True
+            while depth >= 0:
+                if fresh:
+                    c = _dist(I, F, depth, vals, okb[depth], opb[depth], st)
+                    if c < 0:
+                        status = {ERROR}
+                        break
+                    if c >= DEFAULT:
+                        rowhits[depth] += 1
+                        c -= DEFAULT
+                    cnt[depth] = c
+                    idx[depth] = 0
+                    fresh = False
+                i = idx[depth]
+                if i >= cnt[depth]:
+                    depth -= 1
+                    if depth >= 0:
+                        idx[depth] += 1
+                    continue
+                vals[NS + depth] = okb[depth, i]
+                p = probs[depth] * opb[depth, i]
+                if depth + 1 == NV:
+                    if nb - start >= maxb:
+                        status = {TOO_MANY}
+                        break
+                    if nb >= cap:
+                        status = {FULL}
+                        break
+                    for j in range(NS):
+                        out_rows[nb, j] = vals[NS + NI + j]
+                    out_src[nb] = r
+                    out_p[nb] = p
+                    if need_rew:
+                        rs += p * _reward(I, F, I[H_REW], vals, st)
+                    nb += 1
+                    idx[depth] += 1
+                else:
+                    depth += 1
+                    probs[depth] = p
+                    fresh = True
+        if status != {OK}:
+            return r, start, status
+        if not need_rew:
+            for j in range(NS, NS + NV):
+                vals[j] = 0
+            rs = _reward(I, F, I[H_REW], vals, st)
+        rsum[r - lo] = rs
+        for j in range(NV):
+            hits[j] += rowhits[j]
+    return hi, nb, {OK}
+''' + VSOURCE
+
+
+def source() -> str:
+    names = {k: getattr(T, k) for k in dir(T) if k.isupper() and isinstance(getattr(T, k), int)}
+    names.update(DEFAULT=DEFAULT, ERR_DOMAIN=ERR_DOMAIN, ERR_PROB=ERR_PROB, ERR_SUM=ERR_SUM, ERR_NORULE=ERR_NORULE,
+                 OK=OK, FULL=FULL, ERROR=ERROR, TOO_MANY=TOO_MANY)
+    return SOURCE.format(**names)
+
+
+_VM = None
+LOAD_TIME = 0.0  # seconds the evaluator took to import and load (or compile) in this process
+
+
+def evaluator():
+    """The compiled evaluator's module (numba compiles it on the first call per machine, then loads it)."""
+    global _VM, LOAD_TIME
+    if _VM is None:
+        t0 = time.perf_counter()
+        module = load(source(), jit=True)
+        _warm(module)
+        _VM = module
+        LOAD_TIME = time.perf_counter() - t0
+    return _VM
+
+
+def _warm(m) -> None:
+    """Every entry compiled (or loaded from numba's cache) on a one-variable model."""
+    from ...ir.expr import TRUE, Const
+    from ...ir.model import (CPD, Action, Categorical, Default, DefaultKind, InitialState, Model, Outcome, Reward,
+                             RewardMode, RewardTerm, Rule, Variable, VarType)
+
+    tiny = Model(name="vm-warm", language="ir", state_vars=(Variable("x", (False, True), VarType.BOOL),),
+                 action_vars=(Variable("action", ("a",), VarType.ENUM),), actions=(Action("a", (0,), TRUE),),
+                 next_cpds=(CPD((Rule(TRUE, Categorical((Outcome(Const(1.0), Const(True)),))),),
+                                Default(DefaultKind.PERSIST)),),
+                 reward=Reward(RewardMode.ADDITIVE, (RewardTerm(TRUE, Const(1.0)),)),
+                 initial=(InitialState(1.0, (False,)),), discount=0.9, horizon=2)
+    VmModule(T.translate(tiny), np.zeros((1, 2), np.int64), m, T.translate(tiny, columns=True)).warm()
+
+
+COLUMN_ROWS = 32  # batches from this many rows run on the column form
+
+
+class VmModule:
+    """A model's tables behind the functions of a generated scalar module (:mod:`.drivers`)."""
+
+    def __init__(self, program: T.Program, assign: np.ndarray, module=None, columns: T.Program | None = None):
+        """``columns``: the model's jump-free tables, for the batched step (else it runs row by row)."""
+        self.program = program
+        self.columns = columns
+        self.m = module if module is not None else evaluator()
+        self.I, self.F = program.I, program.F
+        self.K, self.S = program.max_outcomes, program.stack
+        self.assign = assign
+        self.W = np.zeros(program.n_vals + self.K, np.int64)
+        self.FW = np.zeros(self.K + self.S + 1)
+        ns, ni = program.n_next, program.n_interm
+        self.nxt_view = self.W[ns + ni: 2 * ns + ni]
+        # the single-state entry's tables: the actions' value rows appended
+        self.I1 = np.concatenate([self.I, np.ascontiguousarray(assign, dtype=np.int64).ravel()])
+        self.I1[T.H_ASSIGN] = self.I.size
+
+    def warm(self) -> None:
+        p = self.program
+        s = np.zeros((1, p.n_next), np.int64)
+        self.applicable_rows(s, np.zeros((1, self.assign.shape[0]), np.bool_))
+        self.applicable(s[0], np.zeros(self.assign.shape[0], np.bool_))
+        self.terminal_rows(s, np.zeros(1, np.bool_), np.zeros(1))
+        nv = p.n_interm + p.n_next
+        for n in (1, COLUMN_ROWS):
+            s = np.zeros((n, p.n_next), np.int64)
+            self.step_rows(s, np.zeros(n, np.int64), self.assign, np.zeros((nv, n)), np.zeros((n, p.n_next), np.int64),
+                           np.zeros((n, p.n_interm), np.int64), np.zeros(n))
+        s = s[:1]
+        self.m.step_one(self.I, self.F, s[0], self.assign[0], np.zeros(nv), self.W, self.FW)
+        if self.assign.shape[0]:
+            self.m.step_action(self.I1, self.F, s[0], 0, np.zeros(nv), self.W, self.FW)
+        self.m.applicable_w(self.I1, self.F, s[0], np.zeros(self.assign.shape[0], np.bool_), self.W, self.FW)
+        self.expand_rows(s, self.assign[0], False, 0, 1, np.zeros((1, p.n_next), np.int64), np.zeros(1, np.int64),
+                         np.zeros(1), np.zeros(1), np.zeros(nv, np.int64), 1)
+        self.expand_rows(s, self.assign[0], True, 0, 1, np.zeros((1, p.n_next), np.int64), np.zeros(1, np.int64),
+                         np.zeros(1), np.zeros(1), np.zeros(nv, np.int64), 1)
+
+    # the generated module's functions (drivers.SCALAR), same arguments
+
+    def applicable_rows(self, states, out):
+        return self.m.applicable_rows(self.I, self.F, self.S, states, out)
+
+    def applicable(self, state, out):
+        return self.m.applicable_w(self.I1, self.F, np.ascontiguousarray(state, dtype=np.int64), out, self.W, self.FW)
+
+    def terminal_rows(self, states, term, trew):
+        return self.m.terminal_rows(self.I, self.F, self.S, states, term, trew)
+
+    def step_rows(self, states, actions, assign, u, nxt_out, itm_out, rew_out):
+        c = self.columns
+        if c is not None and states.shape[0] >= COLUMN_ROWS:
+            return self.m.vstep_rows(c.I, c.F, c.max_outcomes, c.stack, states, actions, assign, u, nxt_out, itm_out,
+                                     rew_out)
+        return self.m.step_rows(self.I, self.F, self.K, self.S, states, actions, assign, u, nxt_out, itm_out, rew_out)
+
+    def expand_rows(self, states, act, need_rew, lo, hi, out_rows, out_src, out_p, rsum, hits, maxb):
+        return self.m.expand_rows(self.I, self.F, self.K, self.S, states, act, bool(need_rew), lo, hi, out_rows,
+                                  out_src, out_p, rsum, hits, maxb)
+
+    def step1(self, state, a: int, u):
+        """One state's successor under action a (a view the next call overwrites) and reward; None when in error."""
+        if self.m.step_action(self.I1, self.F, state, a, u, self.W, self.FW) < 0:
+            return None
+        return self.nxt_view, float(self.FW[-1])
