@@ -242,8 +242,15 @@ def op_json_node(rng, text, lang):
         return op_token(rng, text, lang)
     try:
         doc = json.loads(text)
-    except ValueError:
+    except (ValueError, RecursionError):  # a first mutation nested it past the decoder's depth
         return op_token(rng, text, lang)
+    try:
+        return _mutate_node(rng, doc)
+    except RecursionError:  # nested close to the limit: walking or writing it back overflows
+        return op_token(rng, text, lang)
+
+
+def _mutate_node(rng, doc):
     slots = []
 
     def walk(node, depth):
@@ -258,7 +265,7 @@ def op_json_node(rng, text, lang):
 
     walk(doc, 0)
     if not slots:
-        return op_token(rng, text, lang)
+        raise RecursionError  # nothing to change: the caller picks a token mutation instead
     parent, key = rng.choice(slots)
     what = rng.choice(("delete", "null", "[]", "{}", "str", "0", "-1", "huge", "float", "swap", "deep", "bool"))
     marker = "\x00DEEP\x00"
