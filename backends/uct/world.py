@@ -60,6 +60,35 @@ class Outcomes:
         self.total = 0           # factored: draws in all
         self.index = None        # factored: successor key -> outcome index
 
+    @classmethod
+    def sampled(cls) -> "Outcomes":
+        """Empty outcomes to be filled by draws (:meth:`add`, then :meth:`settle`)."""
+        out = cls([], [], [], False)
+        out.counts, out.reward_sums, out.index = [], [], {}
+        return out
+
+    def add(self, key, reward: float) -> bool:
+        """Count one drawn successor and its reward; True when ``key`` is new."""
+        o = self.index.get(key)
+        new = o is None
+        if new:
+            o = self.index[key] = len(self.succ)
+            self.succ.append(key)
+            self.counts.append(0)
+            self.reward_sums.append(0.0)
+        self.counts[o] += 1
+        self.reward_sums[o] += reward
+        return new
+
+    def settle(self, n: int) -> None:
+        """After ``n`` more draws: the frequencies, mean rewards and cdf, and a new version."""
+        self.total += n
+        t = self.total
+        self.probs = [c / t for c in self.counts]
+        self.rewards = [x / c for x, c in zip(self.reward_sums, self.counts)]
+        self.cdf = list(accumulate(self.counts))
+        self.version += 1
+
 
 
 class Same:
@@ -311,33 +340,20 @@ class FactoredWorld(_Timed):
                         True)
 
     def _outcomes(self, nxt: np.ndarray, rew: np.ndarray) -> Outcomes:
-        out = Outcomes([], [], [], False)
-        out.counts, out.reward_sums, out.index = [], [], {}
+        out = Outcomes.sampled()
         self._merge(out, nxt, rew)
         return out
 
     def _merge(self, out: Outcomes, nxt: np.ndarray, rew: np.ndarray) -> None:
-        index, rows, pending = out.index, self.rows, self.pending
+        rows, pending = self.rows, self.pending
         for row, r in zip(nxt, rew.tolist()):
             k = row.tobytes()
-            o = index.get(k)
-            if o is None:
-                o = index[k] = len(out.succ)
-                out.succ.append(k)
-                out.counts.append(0)
-                out.reward_sums.append(0.0)
+            if out.add(k, r):
                 if k not in rows:
                     rows[k] = row.copy()
                 if k not in self.cache:
                     pending.append(k)
-            out.counts[o] += 1
-            out.reward_sums[o] += r
-        out.total += nxt.shape[0]
-        t = out.total
-        out.probs = [c / t for c in out.counts]
-        out.rewards = [s / c for s, c in zip(out.reward_sums, out.counts)]
-        out.cdf = list(accumulate(out.counts))
-        out.version += 1
+        out.settle(nxt.shape[0])
 
     def more(self, info: StateInfo, i: int) -> bool:
         """Double the samples of ``info``'s ``i``-th action (False when at ``max_samples``)."""
@@ -398,8 +414,7 @@ class LazyWorld(_Timed):
             self.record(t0)
             succ = list(probs)
             return Outcomes(succ, [float(probs[k]) for k in succ], Same(float(info.rewards[i])), True)
-        out = Outcomes([], [], [], False)
-        out.counts, out.reward_sums, out.index = [], [], {}
+        out = Outcomes.sampled()
         self._draw(out, s, a, self.samples)
         self.record(t0)
         return out
@@ -407,20 +422,8 @@ class LazyWorld(_Timed):
     def _draw(self, out: Outcomes, s: int, a: int, n: int) -> None:
         for _ in range(n):
             k, r = self.model.step(s, a, self.rng)
-            o = out.index.get(k)
-            if o is None:
-                o = out.index[k] = len(out.succ)
-                out.succ.append(k)
-                out.counts.append(0)
-                out.reward_sums.append(0.0)
-            out.counts[o] += 1
-            out.reward_sums[o] += float(r)
-        out.total += n
-        t = out.total
-        out.probs = [c / t for c in out.counts]
-        out.rewards = [x / c for x, c in zip(out.reward_sums, out.counts)]
-        out.cdf = list(accumulate(out.counts))
-        out.version += 1
+            out.add(k, float(r))
+        out.settle(n)
 
     def more(self, info: StateInfo, i: int) -> bool:
         """Double the draws of ``info``'s ``i``-th action (False when exact or at ``max_samples``)."""
