@@ -43,6 +43,14 @@ _UNARY = {
 }
 _BINARY = {"pow": "np.power", "mod": "np.mod", "div": "np.floor_divide", "log": "_logb"}
 
+
+def constant_index(t, v) -> int:
+    """The domain index ``var == v`` tests (-1: none; a bool variable reads 0 and 1 as false and true)."""
+    k = t.index_of_value(v) if v is not UNDEF else -1
+    if t.kind == BOOL and not isinstance(v, bool) and is_numeric(v):
+        k = t.index_of_value(bool(v)) if v in (0, 1) else -1
+    return k
+
 # helpers shared by both targets: they work on scalars (numba) and arrays (numpy) alike
 PRELUDE = '''
 @_inline
@@ -246,10 +254,7 @@ class Emitter:
         op = e.op
         if isinstance(e.left, Ref) and isinstance(e.right, Const) and op in ("==", "!="):
             t = self.tables.layer(e.left.layer)[e.left.index]
-            v = e.right.value
-            k = t.index_of_value(v) if v is not UNDEF else -1
-            if t.kind == BOOL and not isinstance(v, bool) and is_numeric(v):
-                k = t.index_of_value(bool(v)) if v in (0, 1) else -1
+            k = constant_index(t, e.right.value)
             col = self.column(e.left.layer, e.left.index)
             if op == "==":
                 return f"({col} == {k})"

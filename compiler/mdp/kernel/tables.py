@@ -36,7 +36,7 @@ from ...ir.values import is_numeric
 from ..evaluate import BOOL, NUM, SYM, Tables
 from ..program import specialize_reward
 from ..simplify import specialize
-from .codegen import Unsupported
+from .codegen import Unsupported, constant_index
 
 # opcodes (the evaluator tests the first ones first: keep the frequent ones low). The ``K`` forms take a
 # constant operand (F[a]) in place of a pushed one; ADDB adds a truth-valued variable; LOADP pushes the
@@ -271,11 +271,7 @@ class _Writer:
         return None
 
     def _const_index(self, ref: Ref, v) -> int:
-        t = self.tables.layer(ref.layer)[ref.index]
-        k = t.index_of_value(v) if v is not UNDEF else -1
-        if t.kind == BOOL and not isinstance(v, bool) and is_numeric(v):
-            k = t.index_of_value(bool(v)) if v in (0, 1) else -1
-        return k
+        return constant_index(self.tables.layer(ref.layer)[ref.index], v)
 
     def emit(self, e: Expr) -> str:
         if self.subst:
@@ -434,10 +430,7 @@ class _Writer:
         op = e.op
         if isinstance(e.left, Ref) and isinstance(e.right, Const) and op in ("==", "!="):
             t = self.tables.layer(e.left.layer)[e.left.index]
-            v = e.right.value
-            k = t.index_of_value(v) if v is not UNDEF else -1
-            if t.kind == BOOL and not isinstance(v, bool) and is_numeric(v):
-                k = t.index_of_value(bool(v)) if v in (0, 1) else -1
+            k = constant_index(t, e.right.value)
             self.ins(OP_EQK if op == "==" else OP_NEK, self.addr(e.left), k, t.size)
             return
         if op not in CMP_OPS:
