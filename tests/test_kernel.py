@@ -5,7 +5,8 @@ and next-state reads, both reward modes), on every shipped domain and on
 instance 1 of the IPPC corpus: the flat model is the interpreter's array for
 array (the same states in the same order, the same transition probabilities
 and rewards), and a sampled step from the same uniforms gives the same next
-states and rewards (to 1e-12). Most cases run the numpy target (no compile);
+states and rewards (to 1e-12); on the table-driven kernel (vm) the most
+likely determinisation (UCT's heuristic) too. Most cases run the numpy target (no compile);
 one random model runs numba's (one compile, cached by numba).
 """
 
@@ -17,6 +18,7 @@ import os
 import numpy as np
 import pytest
 
+from symbio.backends.uct.heuristic import most_likely_step
 from symbio.compiler import DdcOptions, compile_file
 from symbio.compiler.ir.expr import FALSE, TRUE, And, Arith, Call, Cmp, Const, Defined, Ite, Layer, Not, Or, Ref, eq
 from symbio.compiler.ir.model import (
@@ -260,7 +262,22 @@ def check_steps(model, engine: str, states: np.ndarray, seed: int = 0):
         nxt, rew = kernel.step1(states[r], int(actions[r]), np.ascontiguousarray(u[:, r]))
         assert np.array_equal(nxt, ref[0][r])
         assert abs(rew - ref[1][r]) <= 1e-12 or (np.isnan(rew) and np.isnan(ref[1][r]))
+    if kernel.engine == "vm":
+        check_most_likely(kernel, sampler, states, actions)
     return states.shape[0]
+
+
+def check_most_likely(kernel, sampler, states, actions):
+    """UCT's determinisation (every variable its most likely value, ties the smallest index) on both."""
+    try:
+        ref = most_likely_step(sampler, states, actions)
+    except ModelError:
+        with pytest.raises(KernelFallback):
+            kernel.most_likely(states, actions)
+        return
+    nxt, rew = kernel.most_likely(states, actions)
+    assert np.array_equal(nxt, ref[0])
+    np.testing.assert_allclose(rew, ref[1], rtol=0, atol=1e-12)
 
 
 def all_rows(model) -> np.ndarray:

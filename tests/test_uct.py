@@ -27,6 +27,7 @@ import pytest
 from symbio.backends import Problem, SolveSettings, get_backend, settings_for
 from symbio.backends.uct import UctBackend
 from symbio.compiler.ir.model import UNDEF, InitialState
+from symbio.compiler.mdp.kernel.load import available
 from symbio.compiler.mdp.sampler import FactoredSampler
 from symbio.testing import random_model
 
@@ -44,6 +45,23 @@ def uct(**options):
     return settings_for(UctBackend, **options)
 
 
+# the worlds: the flat model; the factored one through the numpy sampler (states batched) and through the
+# compiled search kernel (one state at a time, an action's outcomes when first chosen)
+NEEDS_NUMBA = pytest.mark.skipif(not available(), reason="numba is not installed")
+WORLDS = ["flat", "factored", pytest.param("factored-vm", marks=NEEDS_NUMBA)]
+
+
+@pytest.fixture
+def world(monkeypatch):
+    """``world(name)``: the --uct-model value of a WORLDS name, with SYMBIO_KERNEL set for it."""
+
+    def choose(name: str) -> str:
+        monkeypatch.setenv("SYMBIO_KERNEL", "vm" if name == "factored-vm" else "off")
+        return name.split("-")[0]
+
+    return choose
+
+
 def rooted(model, row):
     """``model`` with the state ``row`` (value indices) as its only initial state."""
     values = tuple(UNDEF if k == len(v.domain) else v.domain[k] for v, k in zip(model.state_vars, row.tolist()))
@@ -56,23 +74,26 @@ def assert_same_q(decision, reference, tol=1e-9):
         assert decision.q[label] == pytest.approx(q, abs=tol), label
 
 
-@pytest.mark.parametrize("uct_model", ["flat", "factored"])
+@pytest.mark.parametrize("name", WORLDS)
 @pytest.mark.parametrize("kwargs", RANDOM_MODELS, ids=[f"seed{k['seed']}" for k in RANDOM_MODELS])
-def test_dpuct_solves_random_models_to_vi_q(kwargs, uct_model):
+def test_dpuct_solves_random_models_to_vi_q(kwargs, name, world):
+    uct_model = world(name)
     model = random_model(horizon=6, discount=0.95, **kwargs)
     problem = Problem(model)
     vi = get_backend("vi").solve(problem, SolveSettings())
     d = UctBackend().solve(problem, uct(seed=1, trials=5000, uct_model=uct_model))
     assert d.extra["solved"] and d.extra["mode"] == uct_model
+    assert d.extra["kernel"] == ("vm" if name == "factored-vm" else None)
     assert d.extra["trials"] < 1000  # solved long before the budget
     assert d.action == vi.action
     assert_same_q(d, vi)
     assert d.value == pytest.approx(vi.value, abs=1e-9)
 
 
-@pytest.mark.parametrize("uct_model", ["flat", "factored"])
-def test_a_distribution_of_initial_states_gets_vi_root_q(uct_model):
+@pytest.mark.parametrize("name", WORLDS)
+def test_a_distribution_of_initial_states_gets_vi_root_q(name, world):
     """Two initial states: each action's outcomes mix theirs, and the root's Q is VI's sum over them."""
+    uct_model = world(name)
     model = random_model(20, 3, n_succ=3, seed=0, horizon=6, discount=0.95)
     model = dataclasses.replace(model, initial=(InitialState(0.25, (0,)), InitialState(0.75, (5,))))
     problem = Problem(model)
@@ -101,9 +122,15 @@ def test_maxuct_best_action_converges():
     assert d.q[d.action] == pytest.approx(vi.q[vi.action], abs=0.1)
 
 
-@pytest.mark.parametrize("uct_model,horizon,trials", [("flat", 5, 16_474), ("factored", 4, 5_690)])
-def test_root_q_converges_to_vi_on_the_mission_case_study(uct_model, horizon, trials):
-    """The mission domain, robert's coke on the kitchen table (Table III, step 1), horizon shortened."""
+@pytest.mark.parametrize("name,horizon,trials", [("flat", 5, 16_474), ("factored", 4, 5_690),
+                                                  pytest.param("factored-vm", 4, 5_690, marks=NEEDS_NUMBA)])
+def test_root_q_converges_to_vi_on_the_mission_case_study(name, horizon, trials, world):
+    """The mission domain, robert's coke on the kitchen table (Table III, step 1), horizon shortened.
+
+    Every successor distribution of the mission has at most 64 branches: both factored worlds enumerate
+    them (the kernel's depth-first expansion, the interpreter's layers), so they take the same trials.
+    """
+    uct_model = world(name)
     problem = Problem(compile_case("mission", "mission_kitchen_1.pl"))
     settings = dict(horizon=horizon, discount=0.9)
     vi = get_backend("vi").solve(problem, SolveSettings(**settings))
@@ -124,8 +151,9 @@ def test_the_paper_horizon_decision_matches_vi():
     assert d.action == vi.action == "navigate(kitchen_table)"
 
 
-@pytest.mark.parametrize("uct_model", ["flat", "factored"])
-def test_the_same_seed_gives_the_same_decision(uct_model):
+@pytest.mark.parametrize("name", WORLDS)
+def test_the_same_seed_gives_the_same_decision(name, world):
+    uct_model = world(name)
     problem = Problem(compile_case("mission", "mission_kitchen_1.pl"))
     settings = uct(seed=7, trials=200, horizon=10, discount=0.9, uct_model=uct_model)
     first, second = (UctBackend().solve(problem, settings) for _ in range(2))
@@ -203,12 +231,14 @@ def test_a_deadline_shorter_than_the_root_still_returns_an_applicable_action():
     assert sampler.applicable(sampler.init_rows)[0, labels.index(d.action)]
 
 
+@pytest.mark.parametrize("name", WORLDS[1:])
 @pytest.mark.parametrize("case,number", [("IPPC2011/Traffic", 1), ("IPPC2011/SysAdmin", 3)])
-def test_planning_without_enumeration_returns_an_applicable_action(case, number):
+def test_planning_without_enumeration_returns_an_applicable_action(case, number, name, world):
     """Traffic (2^32 states) and a larger SysAdmin (2^20 states, 2^20 successors a step) plan on the sampler."""
     from test_rddl_corpus import instance
     from symbio.compiler import compile_file
 
+    world(name)
     model = compile_file(*instance(case, number)).model
     backend = UctBackend()
     d = backend.solve(Problem(model), uct(deadline=0.3, seed=0))
@@ -228,3 +258,36 @@ def test_solve_says_how_many_trials_the_deadline_allowed(runner):
     assert res.exit_code == 0, res.output
     line = [ln for ln in res.output.splitlines() if ln.startswith("the deadline stopped it")]
     assert len(line) == 1 and line[0].endswith("trial(s)") and "None" not in line[0], res.output
+
+
+@NEEDS_NUMBA
+def test_the_kernel_world_draws_the_samplers_successors_and_values_them_alike():
+    """SysAdmin 1 (2^10 successor branches a step, so sampled): on the search kernel an action's outcomes are
+    the draws the numpy sampler makes from the same generator, and the determinisation's Q are the same."""
+    from test_rddl_corpus import instance
+    from symbio.backends.uct.heuristic import FactoredHeuristic
+    from symbio.backends.uct.world import FactoredWorld
+    from symbio.compiler import compile_file
+    from symbio.compiler.mdp.kernel import kernel_for
+
+    model = compile_file(*instance("IPPC2011/SysAdmin", 1)).model
+    fast = FactoredWorld(model, samples=16, kernel=kernel_for(model, "vm"))
+    slow = FactoredWorld(model, samples=16)
+    sampler = FactoredSampler(model)
+    row = sampler.init_rows[0]
+    info = fast.info(fast.key_of_row(row))
+    assert info.actions == np.flatnonzero(sampler.applicable(row[None, :])[0]).tolist()
+    for i, a in enumerate(info.actions):
+        fast.rng = np.random.default_rng(i)
+        out = info.outcome(i)
+        assert not out.exact and out.total == 16
+        nxt, rew = sampler.step(np.repeat(row[None, :], 16, axis=0), np.full(16, a), np.random.default_rng(i))
+        keys = [r.tobytes() for r in nxt]
+        assert sorted(out.succ) == sorted(set(keys))
+        for o, k in enumerate(out.succ):
+            assert out.probs[o] == pytest.approx(keys.count(k) / 16)
+            assert out.rewards[o] == pytest.approx(float(np.mean([r for kk, r in zip(keys, rew) if kk == k])))
+    slow_info = slow.info(slow.key_of_row(row))
+    q_fast = FactoredHeuristic(fast, 1.0, 40, 2000).q(info, 40)
+    q_slow = FactoredHeuristic(slow, 1.0, 40, 2000).q(slow_info, 40)
+    assert q_fast == pytest.approx(q_slow, abs=1e-9)

@@ -26,12 +26,15 @@ node of the last tree, the tree below it. With a seed and a trial budget
 
 from __future__ import annotations
 
+import gc
 import math
+import sys
 import time
 from dataclasses import asdict, replace
 
 import numpy as np
 
+from ...compiler.mdp.kernel import search_kernel, search_kernel_cold, warm_search_kernel
 from ...compiler.mdp.lazy import is_lazy
 from ...compiler.mdp.sampler import FactoredSampler
 from ...errors import LimitError
@@ -48,6 +51,7 @@ from .world import FactoredWorld, FlatWorld, LazyWorld
 
 __all__ = ["UctBackend", "UctOptions", "Search", "FlatWorld", "FactoredWorld", "LazyWorld", "planning_depth"]
 
+KERNEL_LOAD_S = 5.0  # a decision under a shorter deadline does not load the search kernel (about 1 s); warm_up() does
 FINISH_S = 2e-4  # of a deadline, kept for building the answer
 FLAT_RATE = 1_000_000  # successor branches the flat builder enumerates a second (0.6-1.2 million here)
 # the options a kept tree does not depend on (the rest: a new search)
@@ -87,11 +91,36 @@ class UctBackend:
     def __init__(self):
         self._session: _Session | None = None
 
+    def warm_up(self) -> bool:
+        """Before many decisions (a session, ``evaluate``): load the compiled search kernel, if numba is installed.
+
+        Decisions on the factored model then expand states through it (about
+        ten times the trials a second); without it they batch states through
+        the numpy sampler. ``SYMBIO_KERNEL=off`` keeps the latter.
+        """
+        if search_kernel_cold():
+            # a one-time wait that would otherwise look like a hang (stderr: stdout may be JSON)
+            print("note: compiling symbio's search kernel with numba, once (20-60 s; cached afterwards)",
+                  file=sys.stderr, flush=True)
+        return warm_search_kernel()
+
     def reset(self) -> None:
         """Forget the session (the next decision builds its world and tree afresh)."""
         self._session = None
 
     def solve(self, problem: Problem, settings: SolveSettings) -> Decision:
+        # Python's cyclic collector, when it runs over a session's tree and caches (tens of thousands of
+        # objects), pauses 50-250 ms: more than a 0.1 s deadline. It waits until the decision is returned
+        # (the search makes no cyclic garbage: what it drops, reference counting frees).
+        collecting = gc.isenabled()
+        gc.disable()
+        try:
+            return self._solve(problem, settings)
+        finally:
+            if collecting:
+                gc.enable()
+
+    def _solve(self, problem: Problem, settings: SolveSettings) -> Decision:
         t0 = time.perf_counter()
         params = build(UctOptions, dict(settings.options), "--backend uct")
         model = problem.model
@@ -191,7 +220,8 @@ def _world(problem: Problem, params: UctOptions, deadline: float | None):
                 return FlatWorld(problem.flat_model(states))
             except LimitError:
                 pass
-    return FactoredWorld(model, params.samples, params.max_samples, params.exact_outcomes, sampler=sampler)
+    return FactoredWorld(model, params.samples, params.max_samples, params.exact_outcomes, sampler=sampler,
+                         kernel=search_kernel(model, load=deadline is None or deadline >= KERNEL_LOAD_S))
 
 
 def _states_bound(model, limit: int) -> int:
@@ -268,6 +298,7 @@ def _decision(model, world, root: Node, stats: dict, depth: int, discount: float
         "reused_tree": kept,
         "reused_visits": visits_before,
         "mode": world.kind,
+        "kernel": None if getattr(world, "kernel", None) is None else world.kernel.engine,
         "sampler_calls": calls,
         "setup_s": setup,
         "depth": depth,

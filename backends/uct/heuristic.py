@@ -23,6 +23,7 @@ import time
 import numpy as np
 
 from ...compiler.mdp.evaluate import full
+from ...compiler.mdp.kernel import KernelFallback
 from ...compiler.mdp.flatten import describe_values
 from ...errors import ModelError
 from .world import StateInfo
@@ -190,6 +191,11 @@ class FactoredHeuristic:
 
 def most_likely_step(sampler, states: np.ndarray, actions: np.ndarray):
     """(next rows, rewards) of the most likely determinisation: every variable takes its most likely value."""
+    if sampler.kernel is not None:
+        try:
+            return sampler.kernel.most_likely(states, actions)
+        except KernelFallback:  # not this kernel's, or a row in error: the interpreter decides (and names it)
+            pass
     batch = sampler.batch(states, actions)
     n = states.shape[0]
     for k, ev in enumerate(sampler.interm):

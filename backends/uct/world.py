@@ -34,6 +34,7 @@ from itertools import accumulate
 import numpy as np
 
 from ...compiler.mdp.flatten import describe_values
+from ...compiler.mdp.kernel import KernelFallback, TooManyBranches
 from ...compiler.mdp.sampler import FactoredSampler
 from ...errors import ModelError
 from .branches import enumerate_pairs
@@ -230,11 +231,16 @@ class FactoredWorld(_Timed):
     exact = False
 
     def __init__(self, model, samples: int = 8, max_samples: int = 128, exact_outcomes: int = 64,
-                 batch_states: int = 8, batch_rows: int = 1024, sampler: FactoredSampler | None = None):
+                 batch_states: int = 8, batch_rows: int = 1024, sampler: FactoredSampler | None = None,
+                 kernel=None):
         super().__init__()
         self.exact_outcomes = exact_outcomes
         self.exact_tried = self.exact_found = 0  # enumeration attempts, and those within exact_outcomes
         self.sampler = FactoredSampler(model) if sampler is None else sampler
+        # a compiled kernel (search_kernel): states expanded one at a time, an action's outcomes when first asked
+        self.kernel = kernel
+        if kernel is not None:
+            self.sampler.attach_kernel(kernel)
         self.samples = samples
         self.max_samples = max(max_samples, samples)
         self.batch_states = batch_states
@@ -254,9 +260,49 @@ class FactoredWorld(_Timed):
         got = self.cache.get(key)
         if got is None:
             self.check()
-            self._expand(key)
-            got = self.cache[key]
+            if self.kernel is not None:
+                got = self.cache[key] = self._state(key)
+            else:
+                self._expand(key)
+                got = self.cache[key]
         return got
+
+    # --- on a compiled kernel: one state at a time, outcomes built as the search asks ---------
+
+    def _state(self, key: bytes) -> StateInfo:
+        t0 = time.perf_counter()
+        k = self.kernel
+        row = self.rows[key]
+        term, trew = k.terminal(row[None, :])
+        if term[0]:
+            self.record(t0)
+            return StateInfo(key, True, float(trew[0]), [], [])
+        acts = np.flatnonzero(k.applicable1(row)).tolist()
+        self.record(t0)
+        if not acts:
+            raise ModelError("no action is applicable in the non-terminal state "
+                             + describe_values(self.sampler.model, row))
+        return StateInfo(key, False, 0.0, acts, [None] * len(acts), None, self._outcome)
+
+    def _outcome(self, info: StateInfo, i: int) -> Outcomes:
+        """The ``i``-th action's outcomes in ``info``'s state: exact when few, else ``samples`` draws."""
+        self.check()
+        t0 = time.perf_counter()
+        row = self.rows[info.key][None, :]
+        a = info.actions[i]
+        out = None
+        if self._enumerating():
+            self.exact_tried += 1
+            got = self._branches(row, a)
+            if got is not None:
+                self.exact_found += 1
+                out = self._exact(*got)
+        if out is None:
+            K = self.samples
+            nxt, rew = self.sampler.step(np.repeat(row, K, axis=0), np.full(K, a, dtype=np.int64), self.rng)
+            out = self._outcomes(nxt, rew)
+        self.record(t0)
+        return out
 
     def _expand(self, key: bytes) -> None:
         """Expand ``key`` and, in the same sampling call, a few pending states."""
@@ -310,6 +356,20 @@ class FactoredWorld(_Timed):
                                      + describe_values(self.sampler.model, rows[j]))
                 self.cache[k] = StateInfo(k, False, 0.0, acts, outs)
 
+    def _branches(self, row: np.ndarray, a: int):
+        """(successor rows, probabilities, rewards) of one pair's branches, or None past ``exact_outcomes``.
+
+        The rewards are the pair's expected reward on every branch (what
+        the backups need of them: R(s, a) plus the successors' mean value).
+        """
+        try:
+            nxt, _src, prob, rsum, _hits, _done = self.kernel.expand(row, a, self.exact_outcomes)
+        except TooManyBranches:
+            return None
+        except KernelFallback:  # a row in error: the interpreter's enumeration names it
+            return enumerate_pairs(self.sampler, row, np.array([a], dtype=np.int64), self.exact_outcomes)[0]
+        return nxt, prob, np.full(prob.shape[0], float(rsum[0]))
+
     def _enumerating(self) -> bool:
         """Whether to enumerate successors: not when most pairs so far had too many (SysAdmin's 2^n)."""
         if self.exact_outcomes <= 0:
@@ -330,7 +390,7 @@ class FactoredWorld(_Timed):
                 weighted.append(p * r)
                 if k not in self.rows:
                     self.rows[k] = row.copy()
-                if k not in self.cache:
+                if k not in self.cache and self.kernel is None:
                     self.pending.append(k)
             else:
                 mass[o] += p
@@ -345,13 +405,14 @@ class FactoredWorld(_Timed):
         return out
 
     def _merge(self, out: Outcomes, nxt: np.ndarray, rew: np.ndarray) -> None:
-        rows, pending = self.rows, self.pending
+        rows, pending, cache = self.rows, self.pending, self.cache
+        batched = self.kernel is None  # (a kernel expands states one at a time: nothing pends)
         for row, r in zip(nxt, rew.tolist()):
             k = row.tobytes()
             if out.add(k, r):
                 if k not in rows:
                     rows[k] = row.copy()
-                if k not in self.cache:
+                if batched and k not in cache:
                     pending.append(k)
         out.settle(nxt.shape[0])
 

@@ -286,6 +286,65 @@ class Kernel:
             raise KernelFallback(0)
         return nxt, float(rew[0])
 
+    def most_likely(self, states: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(next rows, rewards) of the most likely determinisation: every variable its most likely value.
+
+        The table-driven kernel only; raises :class:`KernelFallback` on the
+        others and for a batch with a row in error (the interpreter decides it).
+        """
+        if self.engine != "vm":
+            raise KernelFallback()
+        states = _rows(states)
+        n = states.shape[0]
+        nxt = np.zeros((n, self.n_next), np.int64)
+        rew = np.zeros(n)
+        if self.module.likely_rows(states, np.ascontiguousarray(actions, dtype=np.int64), nxt, rew) >= 0:
+            raise KernelFallback()
+        return nxt, rew
+
+
+def search_kernel(model: Model, load: bool = True) -> Kernel | None:
+    """The kernel an online planner (UCT) steps single states and small batches with, or None.
+
+    It is the table-driven one (``vm``), whose evaluator numba compiles once
+    per machine (tens of seconds) and a process loads in about a second.
+    ``SYMBIO_KERNEL=vm`` asks for it (compiling it if need be); unset or
+    ``auto``, it is used where it is loaded in this process already, or,
+    with ``load``, compiled on this machine before (a planner under a short
+    deadline passes ``load=False``: its decision does not wait a second for
+    the load); any other value (``off``, ``numpy``, ``numba``) keeps the
+    interpreter.
+    """
+    wanted = _search_wanted()
+    if wanted is None:
+        return None
+    from . import vm
+    if not vm.loaded() and wanted != "vm" and not (load and vm.cached()):
+        return None
+    return kernel_for(model, "vm")
+
+
+def warm_search_kernel() -> bool:
+    """Load the search kernel's evaluator (compiling it once per machine if need be); False when it is not wanted."""
+    if _search_wanted() is None:
+        return False
+    from . import vm
+    vm.evaluator()
+    return True
+
+
+def search_kernel_cold() -> bool:
+    """Whether :func:`warm_search_kernel` would compile (not only load) the evaluator."""
+    from . import vm
+    return _search_wanted() is not None and not vm.cached()
+
+
+def _search_wanted() -> str | None:
+    wanted = os.environ.get("SYMBIO_KERNEL", "").strip().lower()
+    if wanted not in ("", "auto", "vm") or not available():
+        return None
+    return wanted
+
 
 def _small(model: Model) -> bool:
     """A model whose product of domains is tiny: the interpreter is as fast as loading a kernel."""

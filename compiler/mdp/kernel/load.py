@@ -60,17 +60,37 @@ def cache_dir() -> str:
     raise OSError("no writable folder for the kernel cache")
 
 
-def load(text: str, jit: bool, cached_only: bool = False):
-    """The module of ``text`` (``jit``: compiled with numba); ``cached_only``: None unless numba compiled it before."""
+def _named(text: str, jit: bool) -> tuple[str, str, str]:
+    """(the module's full text, its digest, its module name)."""
     full = (JIT_HEADER if jit else PLAIN_HEADER) + text
     digest = hashlib.sha256(full.encode()).hexdigest()[:32]
+    return full, digest, f"symbio_kernel_{digest}"
+
+
+def _compiled(folder: str, name: str) -> bool:
+    return bool(glob.glob(os.path.join(folder, "__pycache__", glob.escape(name) + ".*.nbi")))
+
+
+def is_cached(text: str) -> bool:
+    """Whether numba's machine code for ``text`` is in the cache (loaded in this process, or compiled before)."""
+    _full, digest, name = _named(text, True)
+    if digest in _LOADED:
+        return True
+    try:
+        return _compiled(cache_dir(), name)
+    except OSError:
+        return False
+
+
+def load(text: str, jit: bool, cached_only: bool = False):
+    """The module of ``text`` (``jit``: compiled with numba); ``cached_only``: None unless numba compiled it before."""
+    full, digest, name = _named(text, jit)
     hit = _LOADED.get(digest)
     if hit is not None:
         return hit
     folder = cache_dir()
-    name = f"symbio_kernel_{digest}"
     path = os.path.join(folder, name + ".py")
-    if cached_only and not glob.glob(os.path.join(folder, "__pycache__", glob.escape(name) + ".*.nbi")):
+    if cached_only and not _compiled(folder, name):
         return None
     if not os.path.exists(path):
         fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{name}.", suffix=".tmp")

@@ -19,7 +19,7 @@ import numpy as np
 from . import tables as T
 from .codegen import DEFAULT, ERR_DOMAIN, ERR_NORULE, ERR_PROB, ERR_SUM
 from .drivers import ERROR, FULL, OK, TOO_MANY
-from .load import load
+from .load import available, is_cached, load
 
 VSOURCE = '''
 
@@ -888,6 +888,67 @@ def step_one(I, F, cur, act, u, W, FW):
     return 0
 
 
+@_hot_inline
+def _pick_likely(ok, op, c):
+    """The value of largest total probability among c outcomes (ties: the smallest value index)."""
+    best = -1.0
+    bv = -1
+    for i in range(c):
+        v = ok[i]
+        again = False
+        for j in range(i):
+            if ok[j] == v:
+                again = True
+                break
+        if again:
+            continue
+        m = 0.0
+        for j in range(i, c):
+            if ok[j] == v:
+                m += op[j]
+        if m > best or (m == best and v < bv):
+            best = m
+            bv = v
+    return bv
+
+
+@_hot
+def _step_likely(I, F, vals, ok, op, st):
+    """_step of the most likely determinisation: every variable takes its most likely value."""
+    ns = I[H_NS]
+    nv = I[H_NI] + ns
+    for j in range(ns, ns + nv):
+        vals[j] = 0
+    for pos in range(nv):
+        c = _dist(I, F, pos, vals, ok, op, st)
+        if c >= DEFAULT:
+            c -= DEFAULT
+        if c <= 0:
+            return False, 0.0
+        vals[ns + pos] = _pick_likely(ok, op, c)
+    return True, _reward(I, F, I[H_REW], vals, st)
+
+
+@_jit
+def likely_rows(I, F, K, S, states, actions, assign, nxt_out, rew_out):
+    """Every row's most likely successor and its reward; -1, or the first row in error."""
+    ns = I[H_NS]
+    ni = I[H_NI]
+    vals = np.zeros(I[H_NVALS], np.int64)
+    ok = np.empty(K, np.int64)
+    op = np.empty(K)
+    st = np.empty(S)
+    for r in range(states.shape[0]):
+        _set_row(I, vals, states[r], assign[actions[r]])
+        good, rew = _step_likely(I, F, vals, ok, op, st)
+        if not good:
+            return r
+        for j in range(ns):
+            nxt_out[r, j] = vals[ns + ni + j]
+        rew_out[r] = rew
+    return -1
+
+
 @_jit
 def step_rows(I, F, K, S, states, actions, assign, u, nxt_out, itm_out, rew_out):
     """Sample every row's successor (u: (NV, n) uniforms); -1, or the first row in error."""
@@ -1096,6 +1157,16 @@ def evaluator():
     return _VM
 
 
+def loaded() -> bool:
+    """Whether this process has the evaluator loaded."""
+    return _VM is not None
+
+
+def cached() -> bool:
+    """Whether the evaluator is loaded in this process or compiled on this machine before (a load, not a compile)."""
+    return _VM is not None or (available() and is_cached(source()))
+
+
 def _warm(m) -> None:
     """Every entry compiled (or loaded from numba's cache) on a one-variable model."""
     from ...ir.expr import TRUE, Const
@@ -1145,6 +1216,7 @@ class VmModule:
             self.step_rows(s, np.zeros(n, np.int64), self.assign, np.zeros((nv, n)), np.zeros((n, p.n_next), np.int64),
                            np.zeros((n, p.n_interm), np.int64), np.zeros(n))
         s = s[:1]
+        self.likely_rows(s, np.zeros(1, np.int64), np.zeros((1, p.n_next), np.int64), np.zeros(1))
         self.m.step_one(self.I, self.F, s[0], self.assign[0], np.zeros(nv), self.W, self.FW)
         if self.assign.shape[0]:
             self.m.step_action(self.I1, self.F, s[0], 0, np.zeros(nv), self.W, self.FW)
@@ -1171,6 +1243,9 @@ class VmModule:
             return self.m.vstep_rows(c.I, c.F, c.max_outcomes, c.stack, states, actions, assign, u, nxt_out, itm_out,
                                      rew_out)
         return self.m.step_rows(self.I, self.F, self.K, self.S, states, actions, assign, u, nxt_out, itm_out, rew_out)
+
+    def likely_rows(self, states, actions, nxt_out, rew_out):
+        return self.m.likely_rows(self.I, self.F, self.K, self.S, states, actions, self.assign, nxt_out, rew_out)
 
     def expand_rows(self, states, act, need_rew, lo, hi, out_rows, out_src, out_p, rsum, hits, maxb):
         return self.m.expand_rows(self.I, self.F, self.K, self.S, states, act, bool(need_rew), lo, hi, out_rows,
