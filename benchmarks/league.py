@@ -189,6 +189,8 @@ def measure(args) -> None:
                 t1 = time.perf_counter()
                 load0 = os.getloadavg()[0]
                 extra = {"episodes": args.hype_episodes} if b == "hype" and args.hype_episodes else {}
+                if b == "uct":
+                    extra = dict(args.uct)
                 settings = settings_for(evaluation_backend(b), seed=args.seed, deadline=deadline, **extra)
                 losses = [0.0] * args.rounds
 
@@ -198,7 +200,8 @@ def measure(args) -> None:
                 ev = evaluate(model, b, args.rounds, settings, args.max_states, with_optimum=False,
                               on_step=None if regret is None else on_step)
                 data = ev.to_json()
-                label = f"hype-{args.hype_episodes}" if extra else b
+                label = b if not extra else (f"hype-{args.hype_episodes}" if b == "hype" else
+                                             "uct-" + ",".join(f"{k}={v}" for k, v in extra.items()))
                 emit(args.out, base | {"backend": label, "deadline": deadline, "mean": ev.mean, "se": ev.stderr,
                                        "rounds": args.rounds, "seed": args.seed, "returns": list(ev.returns),
                                        **({"losses": losses} if regret is not None else {}),
@@ -290,6 +293,18 @@ def report(paths) -> str:
     return "\n".join(lines)
 
 
+def _option(text: str) -> tuple[str, object]:
+    key, sep, value = text.partition("=")
+    if not sep or not key:
+        raise argparse.ArgumentTypeError(f"expected OPTION=VALUE, got {text!r}")
+    for cast in (int, float):
+        try:
+            return key, cast(value)
+        except ValueError:
+            pass
+    return key, value
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--suite", choices=("ippc", "cases", "all"), default="all")
@@ -302,6 +317,9 @@ def main(argv=None) -> None:
     ap.add_argument("--hype-episodes", type=int, default=None,
                     help="HYPE's episodes per decision (default 300, which it often finishes before the deadline);"
                          " its rows are labelled hype-N")
+    ap.add_argument("--uct", action="append", default=[], type=_option, metavar="OPTION=VALUE",
+                    help="a UCT option for every uct row (repeatable; e.g. heuristic_states=500); its rows are"
+                         " labelled uct-OPTION=VALUE")
     ap.add_argument("--max-states", type=int, default=1_000_000, help="VI's enumeration limit")
     ap.add_argument("--out", help="append the rows (JSON lines) here")
     ap.add_argument("--no-regret", dest="regret", action="store_false",

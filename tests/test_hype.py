@@ -14,6 +14,7 @@ from symbio.backends.hype_mc.store import Level
 from symbio.backends.value_iteration import finite_horizon
 from symbio.cli import cli
 from symbio.compiler.ir import json_form as ir_json
+from symbio.compiler.mdp.kernel.load import available
 from symbio.errors import UsageError
 from symbio.testing import random_model
 
@@ -190,6 +191,23 @@ def test_the_deadline_stops_early_and_still_answers():
     d = _solve(model, episodes=100_000, deadline=0.2)
     assert d.extra["deadline_hit"] and 1 <= d.extra["episodes"] < 100_000
     assert d.action in d.q and d.time_s < 5.0
+
+
+@pytest.mark.skipif(not available(), reason="numba is not installed")
+def test_the_factored_path_on_the_compiled_kernel_decides_as_on_the_interpreter(monkeypatch):
+    """The mission with wandering persons (intermediate-free, 3^3 moves a step), on the factored path:
+    the search kernel's draws, likelihoods and expected rewards are the interpreter's, so the same seed
+    gives the same episodes and the same Q (to rounding)."""
+    model = mission_model(persons=3, regions=3, wander=0.2, **MISSION_STATES["kitchen step 1"])
+    got = {}
+    for name in ("off", "vm"):
+        monkeypatch.setenv("SYMBIO_KERNEL", name)
+        got[name] = _solve(model, seed=5, episodes=150, mode="factored", depth=6)
+    assert got["vm"].extra["mode"] == got["off"].extra["mode"] == "factored"
+    assert got["vm"].action == got["off"].action
+    assert set(got["vm"].q) == set(got["off"].q)
+    for label, q in got["off"].q.items():
+        assert got["vm"].q[label] == pytest.approx(q, rel=1e-9, abs=1e-9), label
 
 
 def test_the_factored_fallback_answers_like_the_flat_path():

@@ -6,7 +6,8 @@ instance 1 of the IPPC corpus: the flat model is the interpreter's array for
 array (the same states in the same order, the same transition probabilities
 and rewards), and a sampled step from the same uniforms gives the same next
 states and rewards (to 1e-12); on the table-driven kernel (vm) the most
-likely determinisation (UCT's heuristic) too. Most cases run the numpy target (no compile);
+likely determinisation (UCT's heuristic) the likelihoods of successors
+and the expected rewards (HYPE's factored path) too. Most cases run the numpy target (no compile);
 one random model runs numba's (one compile, cached by numba).
 """
 
@@ -18,6 +19,7 @@ import os
 import numpy as np
 import pytest
 
+from symbio.backends.hype_mc.kernels import FactoredKernel
 from symbio.backends.uct.heuristic import most_likely_step
 from symbio.compiler import DdcOptions, compile_file
 from symbio.compiler.ir.expr import FALSE, TRUE, And, Arith, Call, Cmp, Const, Defined, Ite, Layer, Not, Or, Ref, eq
@@ -264,6 +266,22 @@ def check_steps(model, engine: str, states: np.ndarray, seed: int = 0):
         assert abs(rew - ref[1][r]) <= 1e-12 or (np.isnan(rew) and np.isnan(ref[1][r]))
     if kernel.engine == "vm":
         check_most_likely(kernel, sampler, states, actions)
+        # HYPE's importance weights on the factored model: p(s' | s, a) of the sampled successors, and of
+        # successors drawn for other rows (mostly impossible ones: probability 0)
+        for nxt in (ref[0], np.roll(ref[0], 1, axis=0)):
+            want = sampler._likelihood(sampler.batch(states, actions), nxt, sampler.interm, sampler.next)
+            np.testing.assert_allclose(kernel.likelihood(states, actions, nxt), want, rtol=1e-12, atol=1e-15)
+        # and its expected rewards R(s, a), enumerating what the reward reads
+        ref_k = FactoredKernel(model, FactoredSampler(model), compiled=False)
+        got_k = FactoredKernel(model, FactoredSampler(model), compiled=False)
+        got_k.sampler.attach_kernel(kernel)
+        try:
+            want = ref_k.expected_rewards(states, actions)
+        except ModelError:
+            with pytest.raises(ModelError):
+                got_k.expected_rewards(states, actions)
+        else:
+            np.testing.assert_allclose(got_k.expected_rewards(states, actions), want, rtol=1e-12, atol=1e-12)
     return states.shape[0]
 
 

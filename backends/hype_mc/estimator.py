@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .kernels import StateInfo
+from .kernels import StateInfo, first_of_each
 from .store import Level
 
 
@@ -139,7 +139,7 @@ def root_estimate(kernel, level: Level | None, s, info: StateInfo, gamma: float,
     with np.errstate(divide="ignore"):
         ess = np.where(has, 1.0 / np.where(has, sumsq, 1.0), 0.0)
     if unseen_optimistic:  # as in q_values: unseen mass at the bound (no spread of its own)
-        _, first = np.unique(level.dst[:m].reshape(m, -1), axis=0, return_index=True)
+        first = first_of_each(level.dst[:m])
         c = np.clip(lik[:, first].sum(axis=1) / np.where(needs, live, 1.0), 0.0, 1.0)
     else:
         c = np.ones(n_act)

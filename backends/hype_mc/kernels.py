@@ -30,6 +30,7 @@ import numpy as np
 from ...compiler.mdp.evaluate import full, runs
 from ...compiler.ir.expr import Layer, refs
 from ...compiler.mdp.flatten import FlatModel
+from ...compiler.mdp.kernel import KernelFallback, search_kernel
 from ...compiler.ir.model import Model, RewardMode
 from ...compiler.mdp.sampler import FactoredSampler
 
@@ -387,9 +388,23 @@ class _StackedView:
 
     def set(self, dst: np.ndarray, u: np.ndarray, uv: np.ndarray):
         self.dst, self.u, self.uv = dst.copy(), u.copy(), uv.copy()
-        _, first = np.unique(dst.reshape(dst.shape[0], -1), axis=0, return_index=True)
         self.first = np.zeros(dst.shape[0])  # 1.0 at the first sample of each distinct next state
-        self.first[first] = 1.0
+        self.first[first_of_each(dst)] = 1.0
+
+
+def first_of_each(rows: np.ndarray) -> np.ndarray:
+    """The indices of the first occurrence of each distinct row, ascending.
+
+    (``np.unique(axis=0)`` does the same through structured dtypes, at
+    0.2-0.3 ms a call on a few hundred rows, paid once per stored level.)
+    """
+    n = rows.shape[0]
+    if n == 0:
+        return np.zeros(0, np.int64)
+    flat = np.ascontiguousarray(rows.reshape(n, -1))
+    keys = flat.view(np.dtype((np.void, flat.dtype.itemsize * flat.shape[1]))).ravel()
+    _, first = np.unique(keys, return_index=True)
+    return np.sort(first)
 
 
 class FactoredKernel:
@@ -398,9 +413,15 @@ class FactoredKernel:
     kind = "factored"
     exact_terminal = False  # its successors are never enumerated
 
-    def __init__(self, model: Model, sampler: FactoredSampler | None = None):
+    def __init__(self, model: Model, sampler: FactoredSampler | None = None, compiled: bool = True):
         self.model = model
         self.sampler = sampler or FactoredSampler(model)
+        if compiled and self.sampler.kernel is None:
+            # the compiled search kernel where it is loaded or compiled on this machine: the same draws and
+            # likelihoods (to 1e-12), without numpy's cost per call on the small batches an episode makes
+            kernel = search_kernel(model)
+            if kernel is not None:
+                self.sampler.attach_kernel(kernel)
         self.n_actions = len(model.actions)
         self.n_states = None
         self.state_shape = (len(model.state_vars),)
@@ -433,8 +454,14 @@ class FactoredKernel:
         """E[reward | s, a] per row, enumerating the variables the reward reads."""
         sm = self.sampler
         n = rows.shape[0]
-        batch = sm.batch(rows, actions)
         interm_needed, next_needed = self._needed
+        if sm.kernel is not None and n:
+            positions = sorted(interm_needed) + [len(sm.interm) + j for j in sorted(next_needed)]
+            try:
+                return sm.kernel.expected_rewards(rows, actions, np.array(positions, dtype=np.int64))
+            except KernelFallback:  # a row in error: the interpreter names it
+                pass
+        batch = sm.batch(rows, actions)
         if not interm_needed and not next_needed:
             return full(sm.reward_fn(batch), n, float)
         base = np.arange(n)

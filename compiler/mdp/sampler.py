@@ -180,6 +180,11 @@ class FactoredSampler:
 
     def likelihood(self, states: np.ndarray, actions: np.ndarray, next_states: np.ndarray) -> np.ndarray:
         """p(next_state | state, action) per row, summed over the intermediates."""
+        if self.kernel is not None and states.shape[0]:
+            try:
+                return self.kernel.likelihood(states, actions, next_states)
+            except KernelFallback:  # not this kernel's, or a row in error: the interpreter decides (and names it)
+                pass
         return self._likelihood(self.batch(states, actions), next_states, self.interm, self.next)
 
     def _likelihood(self, batch: Batch, next_states: np.ndarray, interm, nxt_evs) -> np.ndarray:

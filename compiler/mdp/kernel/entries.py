@@ -302,6 +302,36 @@ class Kernel:
             raise KernelFallback()
         return nxt, rew
 
+    def likelihood(self, states: np.ndarray, actions: np.ndarray, next_states: np.ndarray) -> np.ndarray:
+        """p(next_state | state, action) per row, summed over the intermediates (table-driven kernel only).
+
+        Raises :class:`KernelFallback` as :meth:`most_likely` does.
+        """
+        if self.engine != "vm":
+            raise KernelFallback()
+        states = _rows(states)
+        out = np.zeros(states.shape[0])
+        if self.module.likelihood_rows(states, np.ascontiguousarray(actions, dtype=np.int64), _rows(next_states),
+                                       out) >= 0:
+            raise KernelFallback()
+        return out
+
+    def expected_rewards(self, states: np.ndarray, actions: np.ndarray, needed: np.ndarray) -> np.ndarray:
+        """E[reward | state, action] per row, enumerating the variable positions ``needed`` (interm first).
+
+        ``needed``: ascending positions of the variables the reward reads and
+        of what they read (the others stay 0). Table-driven kernel only;
+        raises :class:`KernelFallback` as :meth:`most_likely` does.
+        """
+        if self.engine != "vm":
+            raise KernelFallback()
+        states = _rows(states)
+        out = np.zeros(states.shape[0])
+        if self.module.expected_reward_rows(states, np.ascontiguousarray(actions, dtype=np.int64),
+                                            np.ascontiguousarray(needed, dtype=np.int64), out) >= 0:
+            raise KernelFallback()
+        return out
+
 
 def search_kernel(model: Model, load: bool = True) -> Kernel | None:
     """The kernel an online planner (UCT) steps single states and small batches with, or None.

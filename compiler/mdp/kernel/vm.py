@@ -949,6 +949,146 @@ def likely_rows(I, F, K, S, states, actions, assign, nxt_out, rew_out):
     return -1
 
 
+@_hot
+def _next_mass(I, F, vals, ok, op, st):
+    """The probability of the next-state values set in vals, given the state, action and intermediates there."""
+    ns = I[H_NS]
+    ni = I[H_NI]
+    w = 1.0
+    for j in range(ns):
+        c = _dist(I, F, ni + j, vals, ok, op, st)
+        if c >= DEFAULT:
+            c -= DEFAULT
+        if c <= 0:
+            return -1.0
+        v = vals[ns + ni + j]
+        m = 0.0
+        for i in range(c):
+            if ok[i] == v:
+                m += op[i]
+        w *= m
+        if w == 0.0:
+            return 0.0
+    return w
+
+
+@_jit
+def likelihood_rows(I, F, K, S, states, actions, assign, nxt, out):
+    """p(nxt[r] | states[r], actions[r]) per row, summed over the intermediates' branches; -1, or the first row in error."""
+    ns = I[H_NS]
+    ni = I[H_NI]
+    vals = np.zeros(I[H_NVALS], np.int64)
+    st = np.empty(S)
+    ok = np.empty(K, np.int64)
+    op = np.empty(K)
+    okb = np.empty((max(ni, 1), K), np.int64)
+    opb = np.empty((max(ni, 1), K))
+    cnt = np.zeros(max(ni, 1), np.int64)
+    idx = np.zeros(max(ni, 1), np.int64)
+    probs = np.ones(max(ni, 1) + 1)
+    for r in range(states.shape[0]):
+        _set_row(I, vals, states[r], assign[actions[r]])
+        for j in range(ni):
+            vals[ns + j] = 0
+        for j in range(ns):
+            vals[ns + ni + j] = nxt[r, j]
+        if ni == 0:
+            w = _next_mass(I, F, vals, ok, op, st)
+            if w < 0:
+                return r
+            out[r] = w
+            continue
+        total = 0.0
+        depth = 0
+        probs[0] = 1.0
+        fresh = True
+        while depth >= 0:
+            if fresh:
+                c = _dist(I, F, depth, vals, okb[depth], opb[depth], st)
+                if c >= DEFAULT:
+                    c -= DEFAULT
+                if c <= 0:
+                    return r
+                cnt[depth] = c
+                idx[depth] = 0
+                fresh = False
+            i = idx[depth]
+            if i >= cnt[depth]:
+                depth -= 1
+                if depth >= 0:
+                    idx[depth] += 1
+                continue
+            vals[ns + depth] = okb[depth, i]
+            p = probs[depth] * opb[depth, i]
+            if depth + 1 == ni:
+                w = _next_mass(I, F, vals, ok, op, st)
+                if w < 0:
+                    return r
+                total += p * w
+                idx[depth] += 1
+            else:
+                depth += 1
+                probs[depth] = p
+                fresh = True
+        out[r] = total
+    return -1
+
+
+@_jit
+def expected_reward_rows(I, F, K, S, states, actions, assign, needed, out):
+    """E[reward | states[r], actions[r]] per row, branching only on the positions in ``needed`` (ascending,
+    interm first: the variables the reward reads and what they read); -1, or the first row in error."""
+    ns = I[H_NS]
+    nv = I[H_NI] + ns
+    nn = needed.size
+    vals = np.zeros(I[H_NVALS], np.int64)
+    st = np.empty(S)
+    okb = np.empty((max(nn, 1), K), np.int64)
+    opb = np.empty((max(nn, 1), K))
+    cnt = np.zeros(max(nn, 1), np.int64)
+    idx = np.zeros(max(nn, 1), np.int64)
+    probs = np.ones(max(nn, 1) + 1)
+    for r in range(states.shape[0]):
+        _set_row(I, vals, states[r], assign[actions[r]])
+        for j in range(ns, ns + nv):
+            vals[j] = 0
+        if nn == 0:
+            out[r] = _reward(I, F, I[H_REW], vals, st)
+            continue
+        total = 0.0
+        depth = 0
+        probs[0] = 1.0
+        fresh = True
+        while depth >= 0:
+            if fresh:
+                c = _dist(I, F, needed[depth], vals, okb[depth], opb[depth], st)
+                if c >= DEFAULT:
+                    c -= DEFAULT
+                if c <= 0:
+                    return r
+                cnt[depth] = c
+                idx[depth] = 0
+                fresh = False
+            i = idx[depth]
+            if i >= cnt[depth]:
+                vals[ns + needed[depth]] = 0
+                depth -= 1
+                if depth >= 0:
+                    idx[depth] += 1
+                continue
+            vals[ns + needed[depth]] = okb[depth, i]
+            p = probs[depth] * opb[depth, i]
+            if depth + 1 == nn:
+                total += p * _reward(I, F, I[H_REW], vals, st)
+                idx[depth] += 1
+            else:
+                depth += 1
+                probs[depth] = p
+                fresh = True
+        out[r] = total
+    return -1
+
+
 @_jit
 def step_rows(I, F, K, S, states, actions, assign, u, nxt_out, itm_out, rew_out):
     """Sample every row's successor (u: (NV, n) uniforms); -1, or the first row in error."""
@@ -1217,6 +1357,8 @@ class VmModule:
                            np.zeros((n, p.n_interm), np.int64), np.zeros(n))
         s = s[:1]
         self.likely_rows(s, np.zeros(1, np.int64), np.zeros((1, p.n_next), np.int64), np.zeros(1))
+        self.expected_reward_rows(s, np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros(1))
+        self.likelihood_rows(s, np.zeros(1, np.int64), np.zeros((1, p.n_next), np.int64), np.zeros(1))
         self.m.step_one(self.I, self.F, s[0], self.assign[0], np.zeros(nv), self.W, self.FW)
         if self.assign.shape[0]:
             self.m.step_action(self.I1, self.F, s[0], 0, np.zeros(nv), self.W, self.FW)
@@ -1243,6 +1385,12 @@ class VmModule:
             return self.m.vstep_rows(c.I, c.F, c.max_outcomes, c.stack, states, actions, assign, u, nxt_out, itm_out,
                                      rew_out)
         return self.m.step_rows(self.I, self.F, self.K, self.S, states, actions, assign, u, nxt_out, itm_out, rew_out)
+
+    def likelihood_rows(self, states, actions, nxt, out):
+        return self.m.likelihood_rows(self.I, self.F, self.K, self.S, states, actions, self.assign, nxt, out)
+
+    def expected_reward_rows(self, states, actions, needed, out):
+        return self.m.expected_reward_rows(self.I, self.F, self.K, self.S, states, actions, self.assign, needed, out)
 
     def likely_rows(self, states, actions, nxt_out, rew_out):
         return self.m.likely_rows(self.I, self.F, self.K, self.S, states, actions, self.assign, nxt_out, rew_out)
