@@ -16,7 +16,11 @@ action whose outcomes are samples):
   as the search asks. A call of the numpy sampler costs about a
   millisecond before its first row (a few microseconds a row after), so a
   state is expanded together with up to ``batch_states - 1`` states
-  discovered but not yet expanded, all their actions in one call.
+  discovered but not yet expanded, all their actions in one call. On a
+  compiled kernel (``kernel``: :func:`~symbio.compiler.mdp.kernel.search_kernel`)
+  a call costs microseconds, so a state is expanded alone and an action's
+  outcomes are built when the search first chooses it: most of a state's
+  actions never are (the same draws from the same generator either way).
 * :class:`LazyWorld` reads a lazy model (DDC's lazy path, never grounded):
   states are the model's ids; exact outcomes where the model enumerates a
   step, drawn ones where a continuous choice decides it.
