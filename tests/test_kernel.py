@@ -271,6 +271,16 @@ def check_steps(model, engine: str, states: np.ndarray, seed: int = 0):
         for nxt in (ref[0], np.roll(ref[0], 1, axis=0)):
             want = sampler._likelihood(sampler.batch(states, actions), nxt, sampler.interm, sampler.next)
             np.testing.assert_allclose(kernel.likelihood(states, actions, nxt), want, rtol=1e-12, atol=1e-15)
+        if kernel.n_interm == 0:  # the whole (actions x successors) matrix of one state at once
+            for r in range(min(states.shape[0], 5)):
+                acts = np.flatnonzero(app[r])
+                dst = ref[0][:50]
+                src = np.repeat(states[r][None, :], acts.size * dst.shape[0], axis=0)
+                act = np.repeat(acts, dst.shape[0])
+                want = sampler._likelihood(sampler.batch(src, act), np.tile(dst, (acts.size, 1)), sampler.interm,
+                                           sampler.next).reshape(acts.size, dst.shape[0])
+                np.testing.assert_allclose(kernel.likelihood_matrix(states[r], acts, dst), want, rtol=1e-12,
+                                           atol=1e-15)
         # and its expected rewards R(s, a), enumerating what the reward reads
         ref_k = FactoredKernel(model, FactoredSampler(model), compiled=False)
         got_k = FactoredKernel(model, FactoredSampler(model), compiled=False)

@@ -511,6 +511,12 @@ class FactoredKernel:
         acts_given = np.arange(self.n_actions, dtype=np.int64) if actions is None else np.asarray(actions, np.int64)
         A, K = acts_given.size, len(dst)
         dst = np.asarray(dst, np.int64).reshape(K, -1)
+        compiled = self.sampler.kernel
+        if compiled is not None and A and K:
+            try:  # one distribution per variable and action, not one per successor
+                return compiled.likelihood_matrix(np.asarray(s, np.int64), acts_given, dst)
+            except KernelFallback:
+                pass
         src = np.repeat(np.asarray(s, np.int64)[None, :], A * K, axis=0)
         acts = np.repeat(acts_given, K)
         return self.likelihood(src, acts, np.tile(dst, (A, 1))).reshape(A, K)

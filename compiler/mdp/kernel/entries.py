@@ -22,6 +22,7 @@ import time
 
 import numpy as np
 
+from ...ir.expr import Layer, refs
 from ...ir.model import Model
 from ..evaluate import Tables
 from . import drivers
@@ -331,6 +332,34 @@ class Kernel:
                                             np.ascontiguousarray(needed, dtype=np.int64), out) >= 0:
             raise KernelFallback()
         return out
+
+    def likelihood_matrix(self, state: np.ndarray, actions: np.ndarray, next_states: np.ndarray) -> np.ndarray:
+        """(A, K): p(next_states[k] | state, actions[a]) for a model without intermediates (the distribution of
+        a next-state variable that reads no other's next value computed once per action).
+
+        Table-driven kernel only; raises :class:`KernelFallback` for another
+        model (:meth:`likelihood` row by row then) or an action in error.
+        """
+        if self.engine != "vm" or self.n_interm:
+            raise KernelFallback()
+        acts = np.ascontiguousarray(actions, dtype=np.int64)
+        dst = _rows(next_states)
+        out = np.zeros((acts.size, dst.shape[0]))
+        if self.module.likelihood_matrix(np.ascontiguousarray(state, dtype=np.int64), acts, dst, self.reads_next,
+                                         out) >= 0:
+            raise KernelFallback()
+        return out
+
+    @property
+    def reads_next(self) -> np.ndarray:
+        """Per next-state variable: 1 where its rules read a next-state (or intermediate) value."""
+        got = self.__dict__.get("_reads_next")
+        if got is None:
+            got = self._reads_next = np.array([int(any(
+                ref.layer in (Layer.NEXT, Layer.INTERM) for rule in cpd.rules
+                for expr in (rule.condition, *(x for o in rule.dist.outcomes for x in (o.prob, o.value)))
+                for ref in refs(expr))) for cpd in self.model.next_cpds], dtype=np.int64)
+        return got
 
 
 def search_kernel(model: Model, load: bool = True) -> Kernel | None:

@@ -1090,6 +1090,50 @@ def expected_reward_rows(I, F, K, S, states, actions, assign, needed, out):
 
 
 @_jit
+def likelihood_matrix(I, F, K, S, cur, actions, assign, dst, per_k, out):
+    """out[i, k] = p(dst[k] | cur, actions[i]) for a model without intermediates: the distribution of a
+    next-state variable that reads no other's next value computed once per action, of one that does (per_k[j])
+    once per successor, with the successor's values set; -1, or the first action in error."""
+    ns = I[H_NS]
+    ni = I[H_NI]
+    vals = np.zeros(I[H_NVALS], np.int64)
+    st = np.empty(S)
+    ok = np.empty(K, np.int64)
+    op = np.empty(K)
+    nk = dst.shape[0]
+    for i in range(actions.size):
+        _set_row(I, vals, cur, assign[actions[i]])
+        for k in range(nk):
+            out[i, k] = 1.0
+        for j in range(ns):
+            if per_k[j] == 0:
+                c = _dist(I, F, j, vals, ok, op, st)
+                if c >= DEFAULT:
+                    c -= DEFAULT
+                if c <= 0:
+                    return i
+            for k in range(nk):
+                w = out[i, k]
+                if w == 0.0:
+                    continue
+                if per_k[j] != 0:
+                    for jj in range(ns):
+                        vals[ns + ni + jj] = dst[k, jj]
+                    c = _dist(I, F, j, vals, ok, op, st)
+                    if c >= DEFAULT:
+                        c -= DEFAULT
+                    if c <= 0:
+                        return i
+                v = dst[k, j]
+                m = 0.0
+                for q in range(c):
+                    if ok[q] == v:
+                        m += op[q]
+                out[i, k] = w * m
+    return -1
+
+
+@_jit
 def step_rows(I, F, K, S, states, actions, assign, u, nxt_out, itm_out, rew_out):
     """Sample every row's successor (u: (NV, n) uniforms); -1, or the first row in error."""
     ns = I[H_NS]
@@ -1357,6 +1401,8 @@ class VmModule:
                            np.zeros((n, p.n_interm), np.int64), np.zeros(n))
         s = s[:1]
         self.likely_rows(s, np.zeros(1, np.int64), np.zeros((1, p.n_next), np.int64), np.zeros(1))
+        self.likelihood_matrix(s[0], np.zeros(1, np.int64), np.zeros((1, p.n_next), np.int64),
+                               np.zeros(p.n_next, np.int64), np.zeros((1, 1)))
         self.expected_reward_rows(s, np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros(1))
         self.likelihood_rows(s, np.zeros(1, np.int64), np.zeros((1, p.n_next), np.int64), np.zeros(1))
         self.m.step_one(self.I, self.F, s[0], self.assign[0], np.zeros(nv), self.W, self.FW)
@@ -1391,6 +1437,9 @@ class VmModule:
 
     def expected_reward_rows(self, states, actions, needed, out):
         return self.m.expected_reward_rows(self.I, self.F, self.K, self.S, states, actions, self.assign, needed, out)
+
+    def likelihood_matrix(self, cur, actions, dst, per_k, out):
+        return self.m.likelihood_matrix(self.I, self.F, self.K, self.S, cur, actions, self.assign, dst, per_k, out)
 
     def likely_rows(self, states, actions, nxt_out, rew_out):
         return self.m.likely_rows(self.I, self.F, self.K, self.S, states, actions, self.assign, nxt_out, rew_out)
