@@ -1091,9 +1091,10 @@ def expected_reward_rows(I, F, K, S, states, actions, assign, needed, out):
 
 @_jit
 def likelihood_matrix(I, F, K, S, cur, actions, assign, dst, per_k, out):
-    """out[i, k] = p(dst[k] | cur, actions[i]) for a model without intermediates: the distribution of a
-    next-state variable that reads no other's next value computed once per action, of one that does (per_k[j])
-    once per successor, with the successor's values set; -1, or the first action in error."""
+    """out[i, k] = p(dst[k] | cur, actions[i]) for a model without intermediates: first the variables that read
+    no other's next value (each distribution computed once per action), then, per successor still possible
+    (its values set), those that do (per_k[j]); -1, or the first action in error. (The product's order
+    differs from the interpreter's: equal to rounding.)"""
     ns = I[H_NS]
     ni = I[H_NI]
     vals = np.zeros(I[H_NVALS], np.int64)
@@ -1106,30 +1107,46 @@ def likelihood_matrix(I, F, K, S, cur, actions, assign, dst, per_k, out):
         for k in range(nk):
             out[i, k] = 1.0
         for j in range(ns):
-            if per_k[j] == 0:
-                c = _dist(I, F, j, vals, ok, op, st)
-                if c >= DEFAULT:
-                    c -= DEFAULT
-                if c <= 0:
-                    return i
+            if per_k[j] != 0:
+                continue
+            c = _dist(I, F, j, vals, ok, op, st)
+            if c >= DEFAULT:
+                c -= DEFAULT
+            if c <= 0:
+                return i
             for k in range(nk):
                 w = out[i, k]
                 if w == 0.0:
                     continue
-                if per_k[j] != 0:
-                    for jj in range(ns):
-                        vals[ns + ni + jj] = dst[k, jj]
-                    c = _dist(I, F, j, vals, ok, op, st)
-                    if c >= DEFAULT:
-                        c -= DEFAULT
-                    if c <= 0:
-                        return i
                 v = dst[k, j]
                 m = 0.0
                 for q in range(c):
                     if ok[q] == v:
                         m += op[q]
                 out[i, k] = w * m
+        for k in range(nk):
+            w = out[i, k]
+            if w == 0.0:
+                continue
+            for jj in range(ns):
+                vals[ns + ni + jj] = dst[k, jj]
+            for j in range(ns):
+                if per_k[j] == 0:
+                    continue
+                c = _dist(I, F, j, vals, ok, op, st)
+                if c >= DEFAULT:
+                    c -= DEFAULT
+                if c <= 0:
+                    return i
+                v = dst[k, j]
+                m = 0.0
+                for q in range(c):
+                    if ok[q] == v:
+                        m += op[q]
+                w *= m
+                if w == 0.0:
+                    break
+            out[i, k] = w
     return -1
 
 
