@@ -11,7 +11,6 @@ from __future__ import annotations
 import pytest
 
 from symbio.compiler.mdp.flatten import build_flat
-from symbio.compiler.ir.model import UNDEF
 from symbio.compiler.ir.values import format_value
 
 from ddc_cases import PAPER, compile_case
@@ -22,21 +21,21 @@ def canonical(flat):
     m = flat.model
     names = [format_value(v.name) for v in m.state_vars]
 
-    def state(i):
-        vals = flat.state_values(i)
-        return tuple(sorted(zip(names, (None if v is UNDEF else format_value(v) for v in vals))))
-
-    keys = [state(i) for i in range(flat.n_states)]
+    # each variable's values formatted once (index len(domain) is undefined, as in flat.state_values)
+    shown = [[format_value(v) for v in var.domain] + [None] for var in m.state_vars]
+    keys = [tuple(sorted(zip(names, (shown[j][k] for j, k in enumerate(row))))) for row in flat.states.tolist()]
     out = {}
     n = flat.n_states
     for a in range(flat.n_actions):
         label = m.action_label(a)
         P = flat.P(a)
+        # row s's stored entries, read off the CSR arrays (P.getrow(s) built a matrix a row: 2/3 of the test's time)
+        indptr, indices, data = P.indptr, P.indices.tolist(), P.data.tolist()
         for s in range(n):
             if not flat.applicable[a, s]:
                 continue
-            row = P.getrow(s)
-            out[(keys[s], label)] = (float(flat.reward[a, s]), {keys[t]: p for t, p in zip(row.indices, row.data)})
+            lo, hi = indptr[s], indptr[s + 1]
+            out[(keys[s], label)] = (float(flat.reward[a, s]), {keys[t]: p for t, p in zip(indices[lo:hi], data[lo:hi])})
     terminal = {keys[s]: float(flat.terminal_reward[s]) for s in range(n) if flat.terminal[s]}
     return out, terminal
 
