@@ -1,6 +1,7 @@
 """The IPPC 2011, 2014 and 2018 MDP domains of ``rddlrepository`` compile.
 
-Instance 1 of every domain always; every instance in the slow test. The
+Instance 1 of every domain always, and both sides of the joint-action guard
+where it stops some instances; every instance in the slow test. The
 domain list is the corpus's (a domain that goes missing fails here, it is not
 skipped). Other RDDL tests import the corpus helpers from this module.
 """
@@ -102,6 +103,25 @@ def test_instance_1_compiles_to_a_validated_model(case):
 def test_compiling_twice_gives_the_identical_ir(case):
     dom, inst = instance(case, 1)
     assert dumps(compile_file(dom, inst).model) == dumps(compile_file(dom, inst).model)
+
+
+@pytest.mark.parametrize("case", ["IPPC2018/AcademicAdvising", "IPPC2018/RedFinnedBlueEye", "IPPC2018/WildlifePreserve"])
+def test_the_joint_action_guard_falls_between_the_instances_named_above(case):
+    """The default run's subset of the corpus test below: the guard's boundary in a domain it stops.
+
+    The first instance named above stops with the joint-action limit, the one
+    before it compiles: about 3 CPU s a domain here, where the whole corpus
+    takes minutes (CooperativeRecon's and Manufacturer's boundaries cost
+    twice that: the slow test checks them).
+    """
+    first = min(TOO_MANY_JOINT_ACTIONS[case])
+    assert first - 1 not in TOO_MANY_JOINT_ACTIONS[case]
+    dom, inst = instance(case, first - 1)
+    assert compile_file(dom, inst).model.actions
+    dom, inst = instance(case, first)
+    with pytest.raises(LimitError) as err:
+        compile_file(dom, inst)
+    assert "joint actions" in err.value.message, err.value.message
 
 
 @pytest.mark.slow
