@@ -16,8 +16,9 @@ instances 5 and 10 (``--domains`` picks), under a uniformly random policy:
   code loaded from its cache when warm; the first compile of a model is
   printed apart, once) against jax's environment creation, compilation and
   first jitted call;
-* single-state stepping: symbio's one-state entry (``Kernel.step1``, a random
-  applicable action each step) beside pyRDDLGym's ``RDDLEnv.step`` with its
+* single-state stepping: symbio's one-state entry (``Kernel.step1_random``: a
+  uniformly random applicable action chosen and stepped in one call, the
+  uniforms drawn by the loop each step) beside pyRDDLGym's ``RDDLEnv.step`` with its
   ``RandomAgent``.
 
 Each figure is the median of ``--runs`` runs (2 shared cores: noisy). The
@@ -96,10 +97,7 @@ def ours(dom: str, inst: str, runs: int, batch: int, horizon: int, seed: int, en
             for t in range(single_steps):
                 if t % horizon == 0:
                     state = init.copy()
-                mask = kernel.applicable1(state)
-                acts = np.flatnonzero(mask)
-                a = int(acts[int(rng.random() * acts.size)])
-                nxt, _ = kernel.step1(state, a, rng.random(nv))
+                nxt, _, _a = kernel.step1_random(state, rng.random(), rng.random(nv))
                 state = nxt.copy()
             single.append(single_steps / (time.perf_counter() - t0))
         single = statistics.median(single)

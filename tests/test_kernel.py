@@ -264,6 +264,20 @@ def check_steps(model, engine: str, states: np.ndarray, seed: int = 0):
         nxt, rew = kernel.step1(states[r], int(actions[r]), np.ascontiguousarray(u[:, r]))
         assert np.array_equal(nxt, ref[0][r])
         assert abs(rew - ref[1][r]) <= 1e-12 or (np.isnan(rew) and np.isnan(ref[1][r]))
+    for r in range(min(states.shape[0], 20)):  # a random applicable action's step (rollouts), in one call
+        ua = float(rng.random())
+        acts = np.flatnonzero(app[r])
+        a = int(acts[min(int(ua * acts.size), acts.size - 1)])
+        try:
+            want_nxt, want_rew = kernel.step1(states[r], a, np.ascontiguousarray(u[:, r]))
+        except KernelFallback:  # this action's step is in error (the sampled rows' actions were not)
+            with pytest.raises(KernelFallback):
+                kernel.step1_random(states[r], ua, np.ascontiguousarray(u[:, r]))
+            continue
+        want_nxt = want_nxt.copy()
+        nxt, rew, got_a = kernel.step1_random(states[r], ua, np.ascontiguousarray(u[:, r]))
+        assert got_a == a and np.array_equal(nxt, want_nxt)
+        assert abs(rew - want_rew) <= 1e-12 or (np.isnan(rew) and np.isnan(want_rew))
     if kernel.engine == "vm":
         check_most_likely(kernel, sampler, states, actions)
         # HYPE's importance weights on the factored model: p(s' | s, a) of the sampled successors, and of

@@ -287,6 +287,29 @@ class Kernel:
             raise KernelFallback(0)
         return nxt, float(rew[0])
 
+    def step1_random(self, state: np.ndarray, ua: float, u: np.ndarray) -> tuple[np.ndarray, float, int]:
+        """One state's step under a uniformly random applicable action (the ``int(ua * count)``-th in index
+        order): (successor, reward, action), one compiled call on the table-driven kernel (a random policy's
+        rollout step); the successor is a buffer the next call overwrites. Raises :class:`KernelFallback`
+        when the step is in error, ``ValueError`` when no action is applicable."""
+        if self.engine != "vm":
+            acts = np.flatnonzero(self.applicable1(state))
+            if acts.size == 0:
+                raise ValueError("no action is applicable")
+            a = int(acts[min(int(ua * acts.size), acts.size - 1)])
+            nxt, rew = self.step1(state, a, u)
+            return nxt, rew, a
+        out = self.__dict__.get("_app1")
+        if out is None:
+            out = self._app1 = np.zeros(self.n_actions, dtype=np.bool_)
+        m = self.module
+        a = m.step_random(state, ua, u, out)
+        if a == -2:
+            raise ValueError("no action is applicable")
+        if a < 0:
+            raise KernelFallback(0)
+        return m.nxt_view, float(m.FW[-1]), int(a)
+
     def most_likely(self, states: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(next rows, rewards) of the most likely determinisation: every variable its most likely value.
 

@@ -1209,6 +1209,33 @@ def applicable_w(I, F, cur, out, W, FW):
 
 
 @_jit
+def step_random(I, F, cur, ua, u, out, W, FW):
+    """One step under a uniformly random applicable action (the ``int(ua * count)``-th): the action, -2 when
+    none is applicable, -1 when the step is in error (successor and reward as step_one leaves them)."""
+    vals = W[:I[H_NVALS]]
+    for j in range(I[H_NS]):
+        vals[j] = cur[j]
+    _applicable(I, F, vals, out, FW)
+    n = 0
+    for a in range(out.size):
+        if out[a]:
+            n += 1
+    if n == 0:
+        return -2
+    pick = int(ua * n)
+    if pick >= n:
+        pick = n - 1
+    for a in range(out.size):
+        if out[a]:
+            if pick == 0:
+                if step_action(I, F, cur, a, u, W, FW) < 0:
+                    return -1
+                return a
+            pick -= 1
+    return -2
+
+
+@_jit
 def applicable_one(I, F, S, cur, out):
     vals = np.zeros(I[H_NVALS], np.int64)
     st = np.empty(S)
@@ -1426,6 +1453,7 @@ class VmModule:
         if self.assign.shape[0]:
             self.m.step_action(self.I1, self.F, s[0], 0, np.zeros(nv), self.W, self.FW)
         self.m.applicable_w(self.I1, self.F, s[0], np.zeros(self.assign.shape[0], np.bool_), self.W, self.FW)
+        self.step_random(s[0], 0.5, np.zeros(nv), np.zeros(self.assign.shape[0], np.bool_))
         self.expand_rows(s, self.assign[0], False, 0, 1, np.zeros((1, p.n_next), np.int64), np.zeros(1, np.int64),
                          np.zeros(1), np.zeros(1), np.zeros(nv, np.int64), 1)
         self.expand_rows(s, self.assign[0], True, 0, 1, np.zeros((1, p.n_next), np.int64), np.zeros(1, np.int64),
@@ -1464,6 +1492,9 @@ class VmModule:
     def expand_rows(self, states, act, need_rew, lo, hi, out_rows, out_src, out_p, rsum, hits, maxb):
         return self.m.expand_rows(self.I, self.F, self.K, self.S, states, act, bool(need_rew), lo, hi, out_rows,
                                   out_src, out_p, rsum, hits, maxb)
+
+    def step_random(self, state, ua: float, u, mask):
+        return self.m.step_random(self.I1, self.F, state, ua, u, mask, self.W, self.FW)
 
     def step1(self, state, a: int, u):
         """One state's successor under action a (a view the next call overwrites) and reward; None when in error."""
