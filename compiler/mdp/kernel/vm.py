@@ -847,6 +847,13 @@ def _pick(ok, op, c, u):
 @_hot
 def _step(I, F, vals, u, ok, op, st):
     """Sample the intermediates and the next state of the row vals (cur and action set); (ok, reward)."""
+    return _decide(I, F, vals, u, ok, op, st, False)
+
+
+@_hot
+def _decide(I, F, vals, u, ok, op, st, likely):
+    """The intermediates and the next state of the row vals: drawn by u, or (likely) each variable's most
+    likely value; (ok, reward)."""
     ns = I[H_NS]
     nv = I[H_NI] + ns
     for j in range(ns, ns + nv):
@@ -857,7 +864,7 @@ def _step(I, F, vals, u, ok, op, st):
             c -= DEFAULT
         if c <= 0:
             return False, 0.0
-        vals[ns + pos] = _pick(ok, op, c, u[pos])
+        vals[ns + pos] = _pick_likely(ok, op, c) if likely else _pick(ok, op, c, u[pos])
     return True, _reward(I, F, I[H_REW], vals, st)
 
 
@@ -912,23 +919,6 @@ def _pick_likely(ok, op, c):
     return bv
 
 
-@_hot
-def _step_likely(I, F, vals, ok, op, st):
-    """_step of the most likely determinisation: every variable takes its most likely value."""
-    ns = I[H_NS]
-    nv = I[H_NI] + ns
-    for j in range(ns, ns + nv):
-        vals[j] = 0
-    for pos in range(nv):
-        c = _dist(I, F, pos, vals, ok, op, st)
-        if c >= DEFAULT:
-            c -= DEFAULT
-        if c <= 0:
-            return False, 0.0
-        vals[ns + pos] = _pick_likely(ok, op, c)
-    return True, _reward(I, F, I[H_REW], vals, st)
-
-
 @_jit
 def likely_rows(I, F, K, S, states, actions, assign, nxt_out, rew_out):
     """Every row's most likely successor and its reward; -1, or the first row in error."""
@@ -940,7 +930,7 @@ def likely_rows(I, F, K, S, states, actions, assign, nxt_out, rew_out):
     st = np.empty(S)
     for r in range(states.shape[0]):
         _set_row(I, vals, states[r], assign[actions[r]])
-        good, rew = _step_likely(I, F, vals, ok, op, st)
+        good, rew = _decide(I, F, vals, op, ok, op, st, True)  # (no draws: op stands in for u)
         if not good:
             return r
         for j in range(ns):
@@ -972,6 +962,48 @@ def _next_mass(I, F, vals, ok, op, st):
     return w
 
 
+@_hot
+def _branch(I, F, pos, nlev, vals, okb, opb, cnt, idx, probs, st, walk):
+    """The next leaf of a depth-first walk over the outcomes of the variables at positions pos[:nlev]: its
+    probability, with the leaf's values set in vals; -1.0 when the walk is done, -2.0 on an error.
+
+    walk[0] is the depth (start: 0), walk[1] 1 when the level's outcomes are still to compute (start: 1);
+    probs[0] must be 1.0. A level left is reset to 0, as the interpreter's rows are before a variable is set.
+    """
+    ns = I[H_NS]
+    depth = walk[0]
+    fresh = walk[1]
+    while depth >= 0:
+        if fresh:
+            c = _dist(I, F, pos[depth], vals, okb[depth], opb[depth], st)
+            if c >= DEFAULT:
+                c -= DEFAULT
+            if c <= 0:
+                return -2.0
+            cnt[depth] = c
+            idx[depth] = 0
+            fresh = 0
+        i = idx[depth]
+        if i >= cnt[depth]:
+            vals[ns + pos[depth]] = 0
+            depth -= 1
+            if depth >= 0:
+                idx[depth] += 1
+            continue
+        vals[ns + pos[depth]] = okb[depth, i]
+        p = probs[depth] * opb[depth, i]
+        if depth + 1 == nlev:
+            idx[depth] += 1
+            walk[0] = depth
+            walk[1] = 0
+            return p
+        depth += 1
+        probs[depth] = p
+        fresh = 1
+    walk[0] = -1
+    return -1.0
+
+
 @_jit
 def likelihood_rows(I, F, K, S, states, actions, assign, nxt, out):
     """p(nxt[r] | states[r], actions[r]) per row, summed over the intermediates' branches; -1, or the first row in error."""
@@ -981,11 +1013,11 @@ def likelihood_rows(I, F, K, S, states, actions, assign, nxt, out):
     st = np.empty(S)
     ok = np.empty(K, np.int64)
     op = np.empty(K)
-    okb = np.empty((max(ni, 1), K), np.int64)
-    opb = np.empty((max(ni, 1), K))
-    cnt = np.zeros(max(ni, 1), np.int64)
-    idx = np.zeros(max(ni, 1), np.int64)
-    probs = np.ones(max(ni, 1) + 1)
+    L = max(ni, 1)
+    okb, opb = np.empty((L, K), np.int64), np.empty((L, K))
+    cnt, idx, probs = np.zeros(L, np.int64), np.zeros(L, np.int64), np.ones(L + 1)
+    pos = np.arange(L)
+    walk = np.zeros(2, np.int64)
     for r in range(states.shape[0]):
         _set_row(I, vals, states[r], assign[actions[r]])
         for j in range(ni):
@@ -999,37 +1031,15 @@ def likelihood_rows(I, F, K, S, states, actions, assign, nxt, out):
             out[r] = w
             continue
         total = 0.0
-        depth = 0
-        probs[0] = 1.0
-        fresh = True
-        while depth >= 0:
-            if fresh:
-                c = _dist(I, F, depth, vals, okb[depth], opb[depth], st)
-                if c >= DEFAULT:
-                    c -= DEFAULT
-                if c <= 0:
-                    return r
-                cnt[depth] = c
-                idx[depth] = 0
-                fresh = False
-            i = idx[depth]
-            if i >= cnt[depth]:
-                depth -= 1
-                if depth >= 0:
-                    idx[depth] += 1
-                continue
-            vals[ns + depth] = okb[depth, i]
-            p = probs[depth] * opb[depth, i]
-            if depth + 1 == ni:
-                w = _next_mass(I, F, vals, ok, op, st)
-                if w < 0:
-                    return r
-                total += p * w
-                idx[depth] += 1
-            else:
-                depth += 1
-                probs[depth] = p
-                fresh = True
+        walk[0], walk[1], probs[0] = 0, 1, 1.0
+        while True:
+            p = _branch(I, F, pos, ni, vals, okb, opb, cnt, idx, probs, st, walk)
+            if p == -1.0:
+                break
+            w = -1.0 if p < 0 else _next_mass(I, F, vals, ok, op, st)
+            if w < 0:
+                return r
+            total += p * w
         out[r] = total
     return -1
 
@@ -1043,11 +1053,10 @@ def expected_reward_rows(I, F, K, S, states, actions, assign, needed, out):
     nn = needed.size
     vals = np.zeros(I[H_NVALS], np.int64)
     st = np.empty(S)
-    okb = np.empty((max(nn, 1), K), np.int64)
-    opb = np.empty((max(nn, 1), K))
-    cnt = np.zeros(max(nn, 1), np.int64)
-    idx = np.zeros(max(nn, 1), np.int64)
-    probs = np.ones(max(nn, 1) + 1)
+    L = max(nn, 1)
+    okb, opb = np.empty((L, K), np.int64), np.empty((L, K))
+    cnt, idx, probs = np.zeros(L, np.int64), np.zeros(L, np.int64), np.ones(L + 1)
+    walk = np.zeros(2, np.int64)
     for r in range(states.shape[0]):
         _set_row(I, vals, states[r], assign[actions[r]])
         for j in range(ns, ns + nv):
@@ -1056,35 +1065,14 @@ def expected_reward_rows(I, F, K, S, states, actions, assign, needed, out):
             out[r] = _reward(I, F, I[H_REW], vals, st)
             continue
         total = 0.0
-        depth = 0
-        probs[0] = 1.0
-        fresh = True
-        while depth >= 0:
-            if fresh:
-                c = _dist(I, F, needed[depth], vals, okb[depth], opb[depth], st)
-                if c >= DEFAULT:
-                    c -= DEFAULT
-                if c <= 0:
-                    return r
-                cnt[depth] = c
-                idx[depth] = 0
-                fresh = False
-            i = idx[depth]
-            if i >= cnt[depth]:
-                vals[ns + needed[depth]] = 0
-                depth -= 1
-                if depth >= 0:
-                    idx[depth] += 1
-                continue
-            vals[ns + needed[depth]] = okb[depth, i]
-            p = probs[depth] * opb[depth, i]
-            if depth + 1 == nn:
-                total += p * _reward(I, F, I[H_REW], vals, st)
-                idx[depth] += 1
-            else:
-                depth += 1
-                probs[depth] = p
-                fresh = True
+        walk[0], walk[1], probs[0] = 0, 1, 1.0
+        while True:
+            p = _branch(I, F, needed, nn, vals, okb, opb, cnt, idx, probs, st, walk)
+            if p == -1.0:
+                break
+            if p < 0:
+                return r
+            total += p * _reward(I, F, I[H_REW], vals, st)
         out[r] = total
     return -1
 
