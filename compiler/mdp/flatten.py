@@ -112,13 +112,14 @@ def describe_values(model: Model, row) -> str:
 
 
 class _KeyCodec:
-    """Packs a state row into an int64 (mixed radix) or, if too wide, raw bytes."""
+    """Packs a state row into an int64 (mixed radix) or, if too wide, raw bytes; and back."""
 
     def __init__(self, radix: list[int]):
         self.radix = radix
         total = 1
         for r in radix:
             total *= max(r, 1)
+        self.size = total  # the number of distinct packed keys
         self.packed = total < (1 << 62)
         if self.packed:
             mult = np.ones(len(radix), dtype=np.int64)
@@ -129,25 +130,67 @@ class _KeyCodec:
 
     def encode(self, rows: np.ndarray) -> np.ndarray:
         if self.packed:
-            return rows.astype(np.int64) @ self.mult if rows.shape[1] else np.zeros(rows.shape[0], np.int64)
+            if not rows.shape[1]:
+                return np.zeros(rows.shape[0], np.int64)
+            if rows.dtype != np.int64:
+                rows = rows.astype(np.int64)
+            keys = rows[:, 0] * self.mult[0]
+            for j in range(1, rows.shape[1]):
+                keys += rows[:, j] * self.mult[j]
+            return keys
         r = np.ascontiguousarray(rows.astype(np.int64))
         return r.view(self.dtype).ravel()
 
+    def decode(self, keys: np.ndarray) -> np.ndarray:
+        """The rows of ``keys`` (the inverse of :meth:`encode`)."""
+        n_vars = len(self.radix)
+        if not self.packed:
+            return np.ascontiguousarray(keys).view(np.int64).reshape(-1, n_vars).copy()
+        rows = np.empty((keys.shape[0], n_vars), dtype=np.int64)
+        rest = keys.copy()
+        for j in range(n_vars - 1, -1, -1):
+            r = max(self.radix[j], 1)
+            rows[:, j] = rest % r
+            rest //= r
+        return rows
+
+
+# a state table indexed by the packed key itself (no search) while the product of the domains is at most this;
+# its pages are allocated lazily (np.zeros), so only the keys met cost memory
+_DENSE_KEYS = 1 << 25
+
 
 class _StateIndex:
-    """A sorted key table assigning ids to states in discovery order."""
+    """State ids of packed keys, assigned in discovery order: a dense table, or a sorted key table."""
 
     def __init__(self, codec: _KeyCodec, n_vars: int):
         self.codec = codec
-        self.keys = np.zeros(0, dtype=codec.dtype)
-        self.ids = np.zeros(0, dtype=np.int64)
+        self.dense = codec.packed and codec.size <= _DENSE_KEYS
+        if self.dense:
+            self.table = np.zeros(codec.size, dtype=np.int64)  # id + 1; 0: not met
+        else:
+            self.keys = np.zeros(0, dtype=codec.dtype)
+            self.ids = np.zeros(0, dtype=np.int64)
         self.buffer = np.zeros((1024, n_vars), dtype=np.int64)
         self.count = 0
         self.n_vars = n_vars
 
-    def lookup_or_add(self, rows: np.ndarray, limit: int) -> tuple[np.ndarray, np.ndarray]:
-        """Ids of ``rows`` (adding new states); also the ids that are new."""
-        keys = self.codec.encode(rows)
+    def lookup_or_add(self, keys: np.ndarray, limit: int) -> tuple[np.ndarray, np.ndarray]:
+        """Ids of the states of ``keys`` (adding new states, in order of first appearance); also the new ids."""
+        if self.dense:
+            ids = self.table[keys]
+            miss = np.flatnonzero(ids == 0)
+            if miss.size == 0:
+                ids -= 1
+                return ids, np.zeros(0, dtype=np.int64)
+            missed = keys[miss]
+            uniq, first = np.unique(missed, return_index=True)
+            fresh = uniq[np.argsort(first, kind="stable")]  # new states get ids in order of first appearance
+            new_ids = self._add(fresh, limit)
+            self.table[fresh] = new_ids + 1
+            ids[miss] = self.table[missed]
+            ids -= 1
+            return ids, new_ids
         uniq, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
         pos = np.searchsorted(self.keys, uniq)
         pos_c = np.minimum(pos, max(self.keys.size - 1, 0))
@@ -157,26 +200,32 @@ class _StateIndex:
         new = np.flatnonzero(~known)
         # new states get ids in order of first appearance (deterministic BFS order)
         new = new[np.argsort(first[new], kind="stable")]
-        new_ids = np.arange(self.count, self.count + new.size, dtype=np.int64)
-        if self.count + new.size > limit:
-            raise LimitError(
-                f"more than {limit} reachable states (found {self.count + new.size} so far); "
-                "raise --max-states, or use a sampling backend (--backend hype)"
-            )
+        new_ids = self._add(uniq[new], limit)
         uid[new] = new_ids
-        self.count += new.size
         if new.size:
-            need = self.count
-            if need > self.buffer.shape[0]:
-                grown = np.zeros((max(need, 2 * self.buffer.shape[0]), self.n_vars), dtype=np.int64)
-                grown[: self.count - new.size] = self.buffer[: self.count - new.size]
-                self.buffer = grown
-            self.buffer[self.count - new.size : self.count] = rows[first[new]]
             by_key = np.sort(new)  # uniq is sorted, so these keys are too
             ins = np.searchsorted(self.keys, uniq[by_key])
             self.keys = np.insert(self.keys, ins, uniq[by_key])
             self.ids = np.insert(self.ids, ins, uid[by_key])
         return uid[inverse.ravel()], new_ids
+
+    def _add(self, fresh: np.ndarray, limit: int) -> np.ndarray:
+        """Ids for the keys ``fresh`` (new states, in their order); their rows join the buffer."""
+        new_ids = np.arange(self.count, self.count + fresh.size, dtype=np.int64)
+        if self.count + fresh.size > limit:
+            raise LimitError(
+                f"more than {limit} reachable states (found {self.count + fresh.size} so far); "
+                "raise --max-states, or use a sampling backend (--backend hype)"
+            )
+        if fresh.size:
+            need = self.count + fresh.size
+            if need > self.buffer.shape[0]:
+                grown = np.zeros((max(need, 2 * self.buffer.shape[0]), self.n_vars), dtype=np.int64)
+                grown[: self.count] = self.buffer[: self.count]
+                self.buffer = grown
+            self.buffer[self.count : need] = self.codec.decode(fresh)
+            self.count = need
+        return new_ids
 
     def rows_of(self, ids: np.ndarray) -> np.ndarray:
         return self.buffer[ids]
@@ -264,13 +313,17 @@ def build_flat(model: Model, max_states: int = DEFAULT_MAX_STATES, timings: dict
     for i, init in enumerate(model.initial):
         for j, (var, v) in enumerate(zip(model.state_vars, init.values)):
             init_rows[i, j] = len(var.domain) if v is UNDEF else var.domain.index(v)
-    init_ids_all, _ = index.lookup_or_add(init_rows, max_states)
+    init_ids_all, _ = index.lookup_or_add(codec.encode(init_rows), max_states)
     init_probs_full = np.zeros(index.count)
     np.add.at(init_probs_full, init_ids_all, [i.prob for i in model.initial])
     init_ids = np.flatnonzero(init_probs_full > 0)
     init_probs = init_probs_full[init_ids]
 
-    trip_rows, trip_cols, trip_p = [], [], []
+    # per action, in the order of their source states (a BFS expands states in id order): each expanded
+    # state's id and branch count, the branches' target ids and probabilities; assembled into CSR at the end
+    trip_src, trip_cnt = [[] for _ in range(A)], [[] for _ in range(A)]
+    trip_cols, trip_p = [[] for _ in range(A)], [[] for _ in range(A)]
+    last_src = np.full(A, -1, dtype=np.int64)
     rew_s, rew_a, rew_v = [], [], []
     app_s, app_a = [], []
     terminal_ids, terminal_vals = [], []
@@ -278,22 +331,20 @@ def build_flat(model: Model, max_states: int = DEFAULT_MAX_STATES, timings: dict
 
     frontier = np.arange(index.count, dtype=np.int64)
     branches = 0
-    successor_rows, successor_meta, discovered = [], [], []
+    successor_keys, successor_meta, discovered = [], [], []
 
     def flush():
-        """Turn the pending successor rows into state ids (new states join the next frontier)."""
-        if not successor_rows:
+        """Turn the pending successor keys into state ids (new states join the next frontier)."""
+        if not successor_keys:
             return
-        ids, new_ids = index.lookup_or_add(np.concatenate(successor_rows), max_states)
+        keys = successor_keys[0] if len(successor_keys) == 1 else np.concatenate(successor_keys)
+        ids, new_ids = index.lookup_or_add(keys, max_states)
         off = 0
-        for (a, src, prob), rows in zip(successor_meta, successor_rows):
-            cnt = rows.shape[0]
-            trip_rows.append((a, src))
-            trip_cols.append(ids[off : off + cnt])
-            trip_p.append(prob)
+        for a, cnt in successor_meta:
+            trip_cols[a].append(ids[off : off + cnt])
             off += cnt
         discovered.append(new_ids)
-        successor_rows.clear()
+        successor_keys.clear()
         successor_meta.clear()
 
     while frontier.size:
@@ -365,11 +416,18 @@ def build_flat(model: Model, max_states: int = DEFAULT_MAX_STATES, timings: dict
                         " model would not fit in memory: use a sampling backend (--backend hype)"
                     )
                 hits[a] += chunk_hits
-                rew_s.append(frontier[chunk])
+                sources = frontier[chunk]
+                rew_s.append(sources)
                 rew_a.append(np.full(chunk.size, a, dtype=np.int64))
                 rew_v.append(rsum)
-                successor_rows.append(nxt)
-                successor_meta.append((a, frontier[chunk][src], prob))
+                if sources.size and sources[0] <= last_src[a]:
+                    raise AssertionError("the flat builder expanded a state out of order")  # the CSR below needs it
+                last_src[a] = sources[-1] if sources.size else last_src[a]
+                trip_src[a].append(sources)
+                trip_cnt[a].append(np.bincount(src, minlength=chunk.size))
+                trip_p[a].append(prob)
+                successor_keys.append(codec.encode(nxt))
+                successor_meta.append((a, nxt.shape[0]))
                 pending_rows += nxt.shape[0]
                 if pending_rows > _FLUSH_ROWS:
                     flush()
@@ -381,17 +439,7 @@ def build_flat(model: Model, max_states: int = DEFAULT_MAX_STATES, timings: dict
 
     n = index.count
     states = index.all_rows()
-    if trip_rows:
-        rows = np.concatenate([a * n + src for a, src in trip_rows])
-        cols = np.concatenate(trip_cols)
-        data = np.concatenate(trip_p)
-    else:
-        rows = cols = np.zeros(0, np.int64)
-        data = np.zeros(0)
-    index_dtype = np.int32 if max(n, A * n) < 2**31 - 1 else np.int64
-    P = sp.coo_matrix((data, (rows.astype(index_dtype), cols.astype(index_dtype))), shape=(A * n, n)).tocsr()
-    P.sum_duplicates()
-    P.sort_indices()
+    P = _transitions(n, A, trip_src, trip_cnt, trip_cols, trip_p)
     R = np.zeros((A, n))
     if rew_s:
         R[np.concatenate(rew_a), np.concatenate(rew_s)] = np.concatenate(rew_v)
@@ -419,6 +467,33 @@ def build_flat(model: Model, max_states: int = DEFAULT_MAX_STATES, timings: dict
 
 
 MAX_BRANCHES = 1 << 21  # successor branches of one batch at most (then the batch is split)
+
+
+def _transitions(n: int, A: int, trip_src, trip_cnt, trip_cols, trip_p) -> sp.csr_matrix:
+    """The (A*n, n) CSR matrix of the branches, duplicates summed, columns sorted.
+
+    The branches of each action come in the order of their source states, so
+    concatenating them action by action lays them out row by row as
+    ``coo_matrix(...).tocsr()`` would (its counting sort keeps their order
+    within a row), and ``sum_duplicates`` then sorts and sums each row the
+    same way: the same arrays, without the scatter.
+    """
+    nnz = sum(p.size for per in trip_p for p in per)
+    index_dtype = np.int32 if max(n, A * n, nnz) < 2**31 - 1 else np.int64
+    if nnz == 0:
+        return sp.csr_matrix((A * n, n), dtype=np.float64)
+    counts = np.zeros(A * n, dtype=np.int64)
+    for a in range(A):
+        if trip_src[a]:
+            counts[a * n + np.concatenate(trip_src[a])] = np.concatenate(trip_cnt[a])
+    indptr = np.zeros(A * n + 1, dtype=index_dtype)
+    np.cumsum(counts, out=indptr[1:])
+    indices = np.concatenate([c for per in trip_cols for c in per]).astype(index_dtype, copy=False)
+    data = np.concatenate([p for per in trip_p for p in per])
+    P = sp.csr_matrix((data, indices, indptr), shape=(A * n, n))
+    P.sum_duplicates()
+    P.sort_indices()
+    return P
 
 
 class _TooManyBranches(Exception):
