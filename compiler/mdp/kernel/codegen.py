@@ -299,6 +299,9 @@ class Source:
     n_next: int
     max_outcomes: int
     branch_reward: tuple[bool, ...]  # per action: does its (specialised) reward read the branches?
+    # per variable (interm first): do its rules read the branch (an intermediate or next-state value)? Those
+    # that do not have the same outcomes on every branch of a state, which the enumeration evaluates once
+    branch_dep: tuple[bool, ...] = ()
 
 
 def _indent(lines, n=1):
@@ -560,6 +563,7 @@ class ModelSource:
                 out += [f"    {'if' if pos == 0 else 'elif'} pos == {pos}:",
                         f"        return dist_{pos}(cur, itm, nxt, act, ok, op)"]
             out += ["    return -1", ""]
+        branch_dep = tuple(_reads_branch(cpd) for _, _, cpd, _ in cpds)
         branch_reward = []
         for a, action in enumerate(model.actions):
             r = specialize_reward(model.reward, action.assignment, doms)
@@ -575,7 +579,18 @@ class ModelSource:
             head.append(f"{name} = np.array([{shown}], dtype={dtype})")
         out = [(("@_inline\n" if x.startswith("def dist") else "@_jit\n") + x) if x.startswith("def ") else x for x in out]
         text = "\n".join(head) + "\n\n" + "\n".join(out) + "\n"
-        return Source(text, self.vector, len(model.interm_vars), len(model.state_vars), K, tuple(branch_reward))
+        return Source(text, self.vector, len(model.interm_vars), len(model.state_vars), K, tuple(branch_reward),
+                      branch_dep)
+
+
+def _reads_branch(cpd: CPD) -> bool:
+    """Whether a CPD's rules (conditions, probabilities, values) read an intermediate or next-state variable."""
+    for rule in cpd.rules:
+        exprs = [rule.condition] + [x for o in rule.dist.outcomes for x in (o.prob, o.value)]
+        for e in exprs:
+            if any(ref.layer in (Layer.INTERM, Layer.NEXT) for ref in refs(e)):
+                return True
+    return False
 
 
 _GLOBAL = re.compile(r"\b(_[CQOXGA-Z]+\d*)\b(?!\()")

@@ -19,11 +19,16 @@ from .codegen import DEFAULT
 OK, FULL, ERROR, TOO_MANY = 0, 1, 2, 3
 
 SCALAR = '''
+from numba import carray as _carray, types as _types
+from numba.extending import intrinsic as _intrinsic
+
 NI = {ni}
 NN = {nn}
 NV = NI + NN
 K = {k}
 DEFAULT = {default}
+# per variable: does its distribution read the branch (else it is evaluated once per row)?
+DEP = np.array([{dep}], dtype=np.bool_)
 
 
 @_jit
@@ -96,6 +101,28 @@ def terminal_rows(states, term, trew):
     return 0
 
 
+@_intrinsic
+def _data(typingctx, arr):
+    """The data pointer of a C-contiguous array."""
+    sig = _types.CPointer(arr.dtype)(arr)
+
+    def codegen(context, builder, signature, args):
+        return context.make_array(signature.args[0])(context, builder, value=args[0]).data
+    return sig, codegen
+
+
+@_inline
+def _untracked(a):
+    """A view of the C-contiguous array ``a`` that numba does not reference-count (no meminfo).
+
+    Passing a counted array to a function costs atomic increments and
+    decrements that numba cannot prune across the branches of a decision
+    list (tens of ns per call, most of an enumeration); views of an
+    untracked array are free. Only for arrays a caller keeps alive.
+    """
+    return _carray(_data(a), a.shape)
+
+
 @_jit
 def expand_rows(states, act, need_rew, lo, hi, out_rows, out_src, out_p, rsum, hits, maxb):
     """Every successor branch of rows lo..hi under one action, depth first.
@@ -103,7 +130,6 @@ def expand_rows(states, act, need_rew, lo, hi, out_rows, out_src, out_p, rsum, h
     Returns (next row, branches written, status): FULL stops before a row
     whose branches do not fit, ERROR and TOO_MANY at the row concerned.
     """
-    cap = out_rows.shape[0]
     okb = np.empty((max(NV, 1), K), np.int64)
     opb = np.empty((max(NV, 1), K))
     cnt = np.zeros(max(NV, 1), np.int64)
@@ -112,11 +138,30 @@ def expand_rows(states, act, need_rew, lo, hi, out_rows, out_src, out_p, rsum, h
     itm = np.zeros(max(NI, 1), np.int64)
     nxt = np.zeros(max(NN, 1), np.int64)
     rowhits = np.zeros(max(NV, 1), np.int64)
+    memo = np.full(max(NV, 1), -1, np.int64)  # per variable that does not read the branch: its dist's result
+    if not (states.flags.c_contiguous and act.flags.c_contiguous and out_rows.flags.c_contiguous
+            and out_src.flags.c_contiguous and out_p.flags.c_contiguous and rsum.flags.c_contiguous
+            and hits.flags.c_contiguous):
+        raise ValueError("expand_rows takes C-contiguous arrays")
+    # this call keeps every array alive while _expand works on untracked views of them
+    return _expand(states, act, need_rew, lo, hi, out_rows, out_src, out_p, rsum, hits, maxb,
+                   okb, opb, cnt, idx, probs, itm, nxt, rowhits, memo)
+
+
+@_jit
+def _expand(states_c, act_c, need_rew, lo, hi, out_rows_c, out_src_c, out_p_c, rsum_c, hits_c, maxb,
+            okb_c, opb_c, cnt_c, idx_c, probs_c, itm_c, nxt_c, rowhits_c, memo_c):
+    states, act, out_rows, out_src = _untracked(states_c), _untracked(act_c), _untracked(out_rows_c), _untracked(out_src_c)
+    out_p, rsum, hits = _untracked(out_p_c), _untracked(rsum_c), _untracked(hits_c)
+    okb, opb, cnt, idx = _untracked(okb_c), _untracked(opb_c), _untracked(cnt_c), _untracked(idx_c)
+    probs, itm, nxt, rowhits, memo = _untracked(probs_c), _untracked(itm_c), _untracked(nxt_c), _untracked(rowhits_c), _untracked(memo_c)
+    cap = out_rows.shape[0]
     nb = 0
     for r in range(lo, hi):
         cur = states[r]
         start = nb
         rowhits[:] = 0
+        memo[:] = -1
         itm[:] = 0
         nxt[:] = 0
         rs = 0.0
@@ -135,10 +180,15 @@ def expand_rows(states, act, need_rew, lo, hi, out_rows, out_src, out_p, rsum, h
             fresh = True
             while depth >= 0:
                 if fresh:  # the variable at this depth, on the branch so far
-                    c = dist(depth, cur, itm, nxt, act, okb[depth], opb[depth])
-                    if c < 0:
-                        status = {error}
-                        break
+                    if memo[depth] >= 0:  # the same outcomes as on the row's first branch (okb, opb hold them)
+                        c = memo[depth]
+                    else:
+                        c = dist(depth, cur, itm, nxt, act, okb[depth], opb[depth])
+                        if c < 0:
+                            status = {error}
+                            break
+                        if not DEP[depth]:
+                            memo[depth] = c
                     if c >= DEFAULT:
                         rowhits[depth] += 1
                         c -= DEFAULT
@@ -189,8 +239,10 @@ def expand_rows(states, act, need_rew, lo, hi, out_rows, out_src, out_p, rsum, h
 '''
 
 
-def scalar_drivers(ni: int, nn: int, k: int) -> str:
-    return SCALAR.format(ni=ni, nn=nn, k=k, default=DEFAULT, ok_=OK, full=FULL, error=ERROR, too_many=TOO_MANY)
+def scalar_drivers(ni: int, nn: int, k: int, dep: tuple[bool, ...] = ()) -> str:
+    shown = ", ".join("True" if d else "False" for d in dep) if dep else "True"  # none given: every variable reads it
+    return SCALAR.format(ni=ni, nn=nn, k=k, dep=shown, default=DEFAULT, ok_=OK, full=FULL, error=ERROR,
+                         too_many=TOO_MANY)
 
 
 # --- the vector target's loops -------------------------------------------------------

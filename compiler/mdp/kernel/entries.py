@@ -109,7 +109,7 @@ class Kernel:
         source = generate(model, tables, self.vector)
         text = source.text
         if not self.vector:
-            text += drivers.scalar_drivers(source.n_interm, source.n_next, source.max_outcomes)
+            text += drivers.scalar_drivers(source.n_interm, source.n_next, source.max_outcomes, source.branch_dep)
         self.module = load(text, jit=not self.vector, cached_only=warm_only)
         if self.module is None:
             raise _Cold()
