@@ -132,12 +132,7 @@ class _KeyCodec:
         if self.packed:
             if not rows.shape[1]:
                 return np.zeros(rows.shape[0], np.int64)
-            if rows.dtype != np.int64:
-                rows = rows.astype(np.int64)
-            keys = rows[:, 0] * self.mult[0]
-            for j in range(1, rows.shape[1]):
-                keys += rows[:, j] * self.mult[j]
-            return keys
+            return (rows if rows.dtype == np.int64 else rows.astype(np.int64)) @ self.mult
         r = np.ascontiguousarray(rows.astype(np.int64))
         return r.view(self.dtype).ravel()
 
@@ -282,6 +277,7 @@ def build_flat(model: Model, max_states: int = DEFAULT_MAX_STATES, timings: dict
     index = _StateIndex(codec, len(model.state_vars))
     A = len(model.actions)
     Vs, Vi = len(model.state_vars), len(model.interm_vars)
+    mult = codec.mult if codec.packed else None  # the kernel may pack the successors itself
 
     current_action = [None]
 
@@ -382,7 +378,7 @@ def build_flat(model: Model, max_states: int = DEFAULT_MAX_STATES, timings: dict
                 if kernel is not None:
                     try:
                         nxt, src, prob, rsum, chunk_hits, done = kernel.expand(
-                            S[chunk], a, MAX_BRANCHES, budget.check, MAX_BRANCHES)
+                            S[chunk], a, MAX_BRANCHES, budget.check, MAX_BRANCHES, mult)
                         expanded = True
                         if done < chunk.size:  # the rest in the next batch (bounded memory, as below)
                             pending.append(chunk[done:])
@@ -426,7 +422,7 @@ def build_flat(model: Model, max_states: int = DEFAULT_MAX_STATES, timings: dict
                 trip_src[a].append(sources)
                 trip_cnt[a].append(np.bincount(src, minlength=chunk.size))
                 trip_p[a].append(prob)
-                successor_keys.append(codec.encode(nxt))
+                successor_keys.append(nxt if nxt.ndim == 1 else codec.encode(nxt))  # (the kernel's keys, or rows)
                 successor_meta.append((a, nxt.shape[0]))
                 pending_rows += nxt.shape[0]
                 if pending_rows > _FLUSH_ROWS:

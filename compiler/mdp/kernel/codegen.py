@@ -299,9 +299,10 @@ class Source:
     n_next: int
     max_outcomes: int
     branch_reward: tuple[bool, ...]  # per action: does its (specialised) reward read the branches?
-    # per variable (interm first): do its rules read the branch (an intermediate or next-state value)? Those
-    # that do not have the same outcomes on every branch of a state, which the enumeration evaluates once
-    branch_dep: tuple[bool, ...] = ()
+    # per action, per variable (interm first): do its rules under that action read the branch (an intermediate or
+    # next-state value)? Those that do not have the same outcomes on every branch of a state, which the
+    # enumeration evaluates once per state
+    branch_dep: tuple[tuple[bool, ...], ...] = ()
 
 
 def _indent(lines, n=1):
@@ -563,7 +564,12 @@ class ModelSource:
                 out += [f"    {'if' if pos == 0 else 'elif'} pos == {pos}:",
                         f"        return dist_{pos}(cur, itm, nxt, act, ok, op)"]
             out += ["    return -1", ""]
-        branch_dep = tuple(_reads_branch(cpd) for _, _, cpd, _ in cpds)
+        reads = tuple(_reads_branch(cpd) for _, _, cpd, _ in cpds)
+        if self.specs is None:  # (as many actions as the decision lists are split for, at most)
+            branch_dep = tuple(reads for _ in model.actions)
+        else:
+            branch_dep = tuple(tuple(r and _reads_branch(specialize_cpd(cpd, None, None, spec))
+                                     for r, (_, _, cpd, _) in zip(reads, cpds)) for spec in self.specs)
         branch_reward = []
         for a, action in enumerate(model.actions):
             r = specialize_reward(model.reward, action.assignment, doms)

@@ -27,8 +27,8 @@ NN = {nn}
 NV = NI + NN
 K = {k}
 DEFAULT = {default}
-# per variable: does its distribution read the branch (else it is evaluated once per row)?
-DEP = np.array([{dep}], dtype=np.bool_)
+# per action, per variable: does its distribution read the branch (else it is evaluated once per row)?
+DEP = np.array([{dep}], dtype=np.bool_).reshape(-1, max(NV, 1))
 
 
 @_jit
@@ -130,6 +130,19 @@ def expand_rows(states, act, need_rew, lo, hi, out_rows, out_src, out_p, rsum, h
     Returns (next row, branches written, status): FULL stops before a row
     whose branches do not fit, ERROR and TOO_MANY at the row concerned.
     """
+    return _expand_into(states, act, need_rew, lo, hi, False, np.zeros(max(NN, 1), np.int64), np.zeros(1, np.int64),
+                        out_rows, out_src, out_p, rsum, hits, maxb)
+
+
+@_jit
+def expand_keys(states, act, need_rew, lo, hi, mult, out_keys, out_src, out_p, rsum, hits, maxb):
+    """expand_rows, each next state written as its packed key (the sum of its values times ``mult``)."""
+    return _expand_into(states, act, need_rew, lo, hi, True, mult, out_keys, np.zeros((1, max(NN, 1)), np.int64),
+                        out_src, out_p, rsum, hits, maxb)
+
+
+@_jit
+def _expand_into(states, act, need_rew, lo, hi, keyed, mult, out_keys, out_rows, out_src, out_p, rsum, hits, maxb):
     okb = np.empty((max(NV, 1), K), np.int64)
     opb = np.empty((max(NV, 1), K))
     cnt = np.zeros(max(NV, 1), np.int64)
@@ -140,22 +153,24 @@ def expand_rows(states, act, need_rew, lo, hi, out_rows, out_src, out_p, rsum, h
     rowhits = np.zeros(max(NV, 1), np.int64)
     memo = np.full(max(NV, 1), -1, np.int64)  # per variable that does not read the branch: its dist's result
     if not (states.flags.c_contiguous and act.flags.c_contiguous and out_rows.flags.c_contiguous
-            and out_src.flags.c_contiguous and out_p.flags.c_contiguous and rsum.flags.c_contiguous
-            and hits.flags.c_contiguous):
+            and out_keys.flags.c_contiguous and mult.flags.c_contiguous and out_src.flags.c_contiguous
+            and out_p.flags.c_contiguous and rsum.flags.c_contiguous and hits.flags.c_contiguous):
         raise ValueError("expand_rows takes C-contiguous arrays")
     # this call keeps every array alive while _expand works on untracked views of them
-    return _expand(states, act, need_rew, lo, hi, out_rows, out_src, out_p, rsum, hits, maxb,
+    return _expand(states, act, need_rew, lo, hi, keyed, mult, out_keys, out_rows, out_src, out_p, rsum, hits, maxb,
                    okb, opb, cnt, idx, probs, itm, nxt, rowhits, memo)
 
 
 @_jit
-def _expand(states_c, act_c, need_rew, lo, hi, out_rows_c, out_src_c, out_p_c, rsum_c, hits_c, maxb,
-            okb_c, opb_c, cnt_c, idx_c, probs_c, itm_c, nxt_c, rowhits_c, memo_c):
+def _expand(states_c, act_c, need_rew, lo, hi, keyed, mult_c, out_keys_c, out_rows_c, out_src_c, out_p_c, rsum_c,
+            hits_c, maxb, okb_c, opb_c, cnt_c, idx_c, probs_c, itm_c, nxt_c, rowhits_c, memo_c):
     states, act, out_rows, out_src = _untracked(states_c), _untracked(act_c), _untracked(out_rows_c), _untracked(out_src_c)
+    mult, out_keys = _untracked(mult_c), _untracked(out_keys_c)
     out_p, rsum, hits = _untracked(out_p_c), _untracked(rsum_c), _untracked(hits_c)
     okb, opb, cnt, idx = _untracked(okb_c), _untracked(opb_c), _untracked(cnt_c), _untracked(idx_c)
     probs, itm, nxt, rowhits, memo = _untracked(probs_c), _untracked(itm_c), _untracked(nxt_c), _untracked(rowhits_c), _untracked(memo_c)
-    cap = out_rows.shape[0]
+    cap = out_keys.shape[0] if keyed else out_rows.shape[0]
+    a = act[act.shape[0] - 1]  # the action's index (after its variables' values)
     nb = 0
     for r in range(lo, hi):
         cur = states[r]
@@ -169,6 +184,8 @@ def _expand(states_c, act_c, need_rew, lo, hi, out_rows_c, out_src_c, out_p_c, r
         if NV == 0:
             if nb >= cap:
                 return r, start, {full}
+            if keyed:
+                out_keys[nb] = 0
             out_src[nb] = r
             out_p[nb] = 1.0
             if need_rew:
@@ -187,7 +204,7 @@ def _expand(states_c, act_c, need_rew, lo, hi, out_rows_c, out_src_c, out_p_c, r
                         if c < 0:
                             status = {error}
                             break
-                        if not DEP[depth]:
+                        if not DEP[a, depth]:
                             memo[depth] = c
                     if c >= DEFAULT:
                         rowhits[depth] += 1
@@ -214,8 +231,14 @@ def _expand(states_c, act_c, need_rew, lo, hi, out_rows_c, out_src_c, out_p_c, r
                     if nb >= cap:
                         status = {full}
                         break
-                    for j in range(NN):
-                        out_rows[nb, j] = nxt[j]
+                    if keyed:
+                        key = 0
+                        for j in range(NN):
+                            key += nxt[j] * mult[j]
+                        out_keys[nb] = key
+                    else:
+                        for j in range(NN):
+                            out_rows[nb, j] = nxt[j]
                     out_src[nb] = r
                     out_p[nb] = p
                     if need_rew:
@@ -239,8 +262,10 @@ def _expand(states_c, act_c, need_rew, lo, hi, out_rows_c, out_src_c, out_p_c, r
 '''
 
 
-def scalar_drivers(ni: int, nn: int, k: int, dep: tuple[bool, ...] = ()) -> str:
-    shown = ", ".join("True" if d else "False" for d in dep) if dep else "True"  # none given: every variable reads it
+def scalar_drivers(ni: int, nn: int, k: int, dep: tuple[tuple[bool, ...], ...] = ()) -> str:
+    # dep: (actions, variables); without it (or without actions) every variable is taken to read the branch
+    flat = [d for per_action in dep for d in per_action] or [True] * max(ni + nn, 1)
+    shown = ", ".join("True" if d else "False" for d in flat)
     return SCALAR.format(ni=ni, nn=nn, k=k, dep=shown, default=DEFAULT, ok_=OK, full=FULL, error=ERROR,
                          too_many=TOO_MANY)
 

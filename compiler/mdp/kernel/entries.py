@@ -138,6 +138,8 @@ class Kernel:
                        np.zeros(1))
             m.expand_rows(s, self.assign[0], False, 0, 0, np.zeros((1, self.n_next), np.int64), np.zeros(1, np.int64),
                           np.zeros(1), np.zeros(1), np.zeros(self.n_vars, np.int64), 1)
+            m.expand_keys(s, self.assign[0], False, 0, 0, np.zeros(self.n_next, np.int64), np.zeros(1, np.int64),
+                          np.zeros(1, np.int64), np.zeros(1), np.zeros(1), np.zeros(self.n_vars, np.int64), 1)
         self.jit_time = time.perf_counter() - t0
         return self.jit_time
 
@@ -191,7 +193,8 @@ class Kernel:
             raise KernelFallback(int(bad))
         return nxt, rew
 
-    def expand(self, states: np.ndarray, a: int, max_branches: int, check=None, max_total: int | None = None):
+    def expand(self, states: np.ndarray, a: int, max_branches: int, check=None, max_total: int | None = None,
+               mult: np.ndarray | None = None):
         """The successor branches of the first rows of ``states`` under action ``a``, in the interpreter's order.
 
         Returns (next rows, source row of each, probabilities, expected reward
@@ -199,6 +202,9 @@ class Kernel:
         builder counts them, rows done). It stops after the row that reaches
         ``max_total`` branches (the caller expands the rest next);
         ``check()`` runs between calls of the compiled loop (a CPU budget).
+        ``mult`` (int64, one per state variable): numba's engine may return
+        each next state as its packed key ``row @ mult`` instead (a 1-D
+        array in place of the rows; the other engines return rows).
         Raises :class:`TooManyBranches`, :class:`KernelFallback`.
         """
         states = _rows(states)
@@ -217,19 +223,27 @@ class Kernel:
                     raise KernelFallback()
                 nxt, src, prob, rsum, pos_hits = out
                 return nxt, src, prob, rsum, self._hits(pos_hits), done
-        cap = 4096
+        cap = max(4096, min(8 * m, 1 << 20))  # branches of a buffer (untouched pages of np.empty cost nothing)
         rows_out, src_out, p_out = [], [], []
         rsum = np.zeros(m)
         pos_hits = np.zeros(self.n_vars, np.int64)
         lo = total = 0
         act = self.assign[a]
+        keyed = mult is not None and self.engine == "numba"
+        if keyed:
+            mult = np.ascontiguousarray(mult, dtype=np.int64)
         while lo < m and (max_total is None or total < max_total):
             if check is not None:
                 check()
-            buf = np.empty((cap, self.n_next), np.int64)
+            buf = np.empty(cap, np.int64) if keyed else np.empty((cap, self.n_next), np.int64)
             src = np.empty(cap, np.int64)
             p = np.empty(cap)
-            r, nb, status = self.module.expand_rows(states, act, need, lo, m, buf, src, p, rsum[lo:], pos_hits, max_branches)
+            if keyed:
+                r, nb, status = self.module.expand_keys(states, act, need, lo, m, mult, buf, src, p, rsum[lo:], pos_hits,
+                                                        max_branches)
+            else:
+                r, nb, status = self.module.expand_rows(states, act, need, lo, m, buf, src, p, rsum[lo:], pos_hits,
+                                                        max_branches)
             if status == drivers.ERROR:
                 raise KernelFallback(int(r))
             if status == drivers.TOO_MANY:
