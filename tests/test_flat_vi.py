@@ -8,7 +8,7 @@ import pytest
 from symbio.backends.value_iteration import discounted, finite_horizon
 from symbio.compiler.mdp.flatten import build_flat
 from symbio.errors import LimitError
-from symbio.testing import random_model
+from symbio.testing import random_model, service_robot
 
 from models import corridor
 
@@ -73,3 +73,24 @@ def test_flat_matches_a_direct_construction():
     sums = np.asarray(flat.transitions.sum(axis=1)).ravel().reshape(flat.n_actions, flat.n_states)
     assert np.allclose(sums[flat.applicable], 1.0)
     assert np.all(sums[~flat.applicable] == 0)
+
+
+@pytest.mark.parametrize("make", [lambda: random_model(300, 4, 5, seed=3, terminal_fraction=0.1),
+                                  lambda: service_robot(6, 4, 3)], ids=["random", "service_robot"])
+def test_the_sorted_state_index_builds_what_the_dense_table_builds(make, monkeypatch):
+    """States are ids by a table indexed by their packed key while the domains' product is small, else by a
+    sorted key table (binary search): both give the same flat model, array for array."""
+    from symbio.compiler.mdp import flatten
+
+    model = make()
+    dense = build_flat(model, use_kernel=False)
+    monkeypatch.setattr(flatten, "_DENSE_KEYS", 0)
+    assert not flatten._StateIndex(flatten._KeyCodec([3, 4]), 2).dense
+    sorted_ = build_flat(model, use_kernel=False)
+    for name in ("states", "reward", "applicable", "terminal", "terminal_reward", "init_ids", "init_probs",
+                 "default_hits"):
+        assert np.array_equal(getattr(dense, name), getattr(sorted_, name)), name
+    for name in ("indptr", "indices", "data"):
+        a, b = getattr(dense.transitions, name), getattr(sorted_.transitions, name)
+        assert a.dtype == b.dtype and np.array_equal(a, b), name
+    assert dense.n_states > 50 and dense.transitions.nnz > dense.n_states

@@ -94,8 +94,26 @@ def _bool_index(v, ti, fi):
 
 @_jit
 def _num_index(srt, order, v):
-    for i in range(srt.size):
-        if srt[i] == v:
+    lo = 0
+    hi = srt.size
+    while lo < hi:  # the first value not below v (NaN: none is below it, and none equals it)
+        mid = (lo + hi) >> 1
+        if srt[mid] < v:
+            lo = mid + 1
+        else:
+            hi = mid
+    if lo < srt.size and srt[lo] == v:
+        return order[lo]
+    return -1
+
+
+@_jit
+def _range_index(first, n, order, v):
+    # the sorted values are first, first + 1, ..., first + n - 1 (integers): v's position by subtraction
+    k = v - first
+    if 0 <= k < n:
+        i = int(k)
+        if i == k:
             return order[i]
     return -1
 
@@ -369,6 +387,10 @@ class ModelSource:
         if self.vector:
             return [f"_v = {num} + np.zeros(n)", f"_pos = np.clip(np.searchsorted({srt}, _v), 0, {t.size - 1})",
                     f"{out} = np.where({srt}[_pos] == _v, {order}[_pos], -1)"]
+        values = [float(x) for x in t.num_sorted]
+        if (values and abs(values[0]) + len(values) < 2.0**52 and values[0] == int(values[0])
+                and all(x == values[0] + i for i, x in enumerate(values))):
+            return [f"{out} = _range_index({_float(values[0])}, {len(values)}, {order}, {num})"]
         return [f"{out} = _num_index({srt}, {order}, {num})"]
 
     def _cpd_scalar(self, cpd: CPD, t, layer: Layer, index: int, tag: str) -> list[str]:
