@@ -279,12 +279,12 @@ def build_flat(model: Model, max_states: int = DEFAULT_MAX_STATES, timings: dict
     Vs, Vi = len(model.state_vars), len(model.interm_vars)
     mult = codec.mult if codec.packed else None  # the kernel may pack the successors itself
 
-    current_action = [None]
+    current_action = [None]  # the index of the action being expanded (its label is written only for a message)
 
     def describe(batch: Batch, row: int) -> str:
         text = "state " + describe_values(model, batch.cur[row])
         if current_action[0] is not None:
-            text += f" with action {current_action[0]}"
+            text += f" with action {model.action_label(current_action[0])}"
         return text
 
     engine = "env" if use_kernel is True else (use_kernel or None)
@@ -320,8 +320,7 @@ def build_flat(model: Model, max_states: int = DEFAULT_MAX_STATES, timings: dict
     trip_src, trip_cnt = [[] for _ in range(A)], [[] for _ in range(A)]
     trip_cols, trip_p = [[] for _ in range(A)], [[] for _ in range(A)]
     last_src = np.full(A, -1, dtype=np.int64)
-    rew_s, rew_a, rew_v = [], [], []
-    app_s, app_a = [], []
+    rew_v = [[] for _ in range(A)]  # per action: the expected rewards of the states in trip_src
     terminal_ids, terminal_vals = [], []
     hits = np.zeros((A, Vs + Vi), dtype=np.int64)
 
@@ -357,7 +356,7 @@ def build_flat(model: Model, max_states: int = DEFAULT_MAX_STATES, timings: dict
         pending_rows = 0
         app_all = kernel.applicable(S[live]) if kernel is not None and live.size else None
         for a in range(A):
-            current_action[0] = label = model.action_label(a)
+            current_action[0] = a
             if live.size == 0:
                 break
             if app_all is not None:
@@ -367,8 +366,6 @@ def build_flat(model: Model, max_states: int = DEFAULT_MAX_STATES, timings: dict
             rows_a = live[app]
             if rows_a.size == 0:
                 continue
-            app_s.append(frontier[rows_a])
-            app_a.append(np.full(rows_a.size, a, dtype=np.int64))
             pending = [rows_a[lo : lo + _CHUNK_ROWS] for lo in range(0, rows_a.size, _CHUNK_ROWS)][::-1]
             while pending:
                 chunk = pending.pop()
@@ -387,7 +384,8 @@ def build_flat(model: Model, max_states: int = DEFAULT_MAX_STATES, timings: dict
                         chunk = chunk[e.row : e.row + 1]
                         raise LimitError(
                             f"the state {describe_values(model, S[chunk[0]])} has more than {MAX_BRANCHES}"
-                            f" successor branches under {label}; the flat model cannot hold them"
+                            f" successor branches under {model.action_label(a)}; the flat model"
+                            " cannot hold them"
                             " (use a sampling backend: --backend hype)"
                         ) from None
                     except KernelFallback:
@@ -399,7 +397,8 @@ def build_flat(model: Model, max_states: int = DEFAULT_MAX_STATES, timings: dict
                         if chunk.size == 1:
                             raise LimitError(
                                 f"the state {describe_values(model, S[chunk[0]])} has more than {MAX_BRANCHES}"
-                                f" successor branches under {label}; the flat model cannot hold them"
+                                f" successor branches under {model.action_label(a)}; the flat model"
+                                " cannot hold them"
                                 " (use a sampling backend: --backend hype)"
                             ) from None
                         half = chunk.size // 2
@@ -413,9 +412,7 @@ def build_flat(model: Model, max_states: int = DEFAULT_MAX_STATES, timings: dict
                     )
                 hits[a] += chunk_hits
                 sources = frontier[chunk]
-                rew_s.append(sources)
-                rew_a.append(np.full(chunk.size, a, dtype=np.int64))
-                rew_v.append(rsum)
+                rew_v[a].append(rsum)
                 if sources.size and sources[0] <= last_src[a]:
                     raise AssertionError("the flat builder expanded a state out of order")  # the CSR below needs it
                 last_src[a] = sources[-1] if sources.size else last_src[a]
@@ -437,11 +434,12 @@ def build_flat(model: Model, max_states: int = DEFAULT_MAX_STATES, timings: dict
     states = index.all_rows()
     P = _transitions(n, A, trip_src, trip_cnt, trip_cols, trip_p)
     R = np.zeros((A, n))
-    if rew_s:
-        R[np.concatenate(rew_a), np.concatenate(rew_s)] = np.concatenate(rew_v)
     applicable = np.zeros((A, n), dtype=bool)
-    if app_s:
-        applicable[np.concatenate(app_a), np.concatenate(app_s)] = True
+    for a in range(A):  # the states expanded under an action are those where it is applicable
+        if trip_src[a]:
+            src_a = np.concatenate(trip_src[a])
+            R[a, src_a] = np.concatenate(rew_v[a])
+            applicable[a, src_a] = True
     terminal = np.zeros(n, dtype=bool)
     terminal_reward = np.zeros(n)
     if terminal_ids:

@@ -164,11 +164,12 @@ def _expand_into(states, act, need_rew, lo, hi, keyed, mult, out_keys, out_rows,
 @_jit
 def _expand(states_c, act_c, need_rew, lo, hi, keyed, mult_c, out_keys_c, out_rows_c, out_src_c, out_p_c, rsum_c,
             hits_c, maxb, okb_c, opb_c, cnt_c, idx_c, probs_c, itm_c, nxt_c, rowhits_c, memo_c):
-    states, act, out_rows, out_src = _untracked(states_c), _untracked(act_c), _untracked(out_rows_c), _untracked(out_src_c)
-    mult, out_keys = _untracked(mult_c), _untracked(out_keys_c)
+    states, act, mult = _untracked(states_c), _untracked(act_c), _untracked(mult_c)
+    out_keys, out_rows, out_src = _untracked(out_keys_c), _untracked(out_rows_c), _untracked(out_src_c)
     out_p, rsum, hits = _untracked(out_p_c), _untracked(rsum_c), _untracked(hits_c)
     okb, opb, cnt, idx = _untracked(okb_c), _untracked(opb_c), _untracked(cnt_c), _untracked(idx_c)
-    probs, itm, nxt, rowhits, memo = _untracked(probs_c), _untracked(itm_c), _untracked(nxt_c), _untracked(rowhits_c), _untracked(memo_c)
+    probs, itm, nxt = _untracked(probs_c), _untracked(itm_c), _untracked(nxt_c)
+    rowhits, memo = _untracked(rowhits_c), _untracked(memo_c)
     cap = out_keys.shape[0] if keyed else out_rows.shape[0]
     a = act[act.shape[0] - 1]  # the action's index (after its variables' values)
     nb = 0
