@@ -158,11 +158,11 @@ _DENSE_KEYS = 1 << 25
 class _StateIndex:
     """State ids of packed keys, assigned in discovery order: a dense table, or a sorted key table."""
 
-    def __init__(self, codec: _KeyCodec, n_vars: int):
+    def __init__(self, codec: _KeyCodec, n_vars: int, max_states: int = DEFAULT_MAX_STATES):
         self.codec = codec
         self.dense = codec.packed and codec.size <= _DENSE_KEYS
-        if self.dense:
-            self.table = np.zeros(codec.size, dtype=np.int64)  # id + 1; 0: not met
+        if self.dense:  # id + 1 of each key's state; 0: not met
+            self.table = np.zeros(codec.size, dtype=np.int32 if max_states < 2**31 - 2 else np.int64)
         else:
             self.keys = np.zeros(0, dtype=codec.dtype)
             self.ids = np.zeros(0, dtype=np.int64)
@@ -173,7 +173,7 @@ class _StateIndex:
     def lookup_or_add(self, keys: np.ndarray, limit: int) -> tuple[np.ndarray, np.ndarray]:
         """Ids of the states of ``keys`` (adding new states, in order of first appearance); also the new ids."""
         if self.dense:
-            ids = self.table[keys]
+            ids = self.table[keys]  # (int32 for the CSR indices, mostly)
             miss = np.flatnonzero(ids == 0)
             if miss.size == 0:
                 ids -= 1
@@ -274,7 +274,7 @@ def build_flat(model: Model, max_states: int = DEFAULT_MAX_STATES, timings: dict
     undef_state, undef_interm = model.may_be_undefined()
     radix = [len(v.domain) + (1 if u else 0) for v, u in zip(model.state_vars, undef_state)]
     codec = _KeyCodec(radix)
-    index = _StateIndex(codec, len(model.state_vars))
+    index = _StateIndex(codec, len(model.state_vars), max_states)
     A = len(model.actions)
     Vs, Vi = len(model.state_vars), len(model.interm_vars)
     mult = codec.mult if codec.packed else None  # the kernel may pack the successors itself
