@@ -12,14 +12,22 @@ compiled kernel of ``compiler/mdp/kernel``; its compile time, or the time to
 load it from numba's cache, is printed apart, and the interpreter's time of
 one run beside it; the flat models are checked equal array for array).
 
+``--ippc``: instead, states per second on IPPC 2011 SysAdmin, GameOfLife and
+Elevators instances 1-5 (rddlrepository, the test extra), the kernel's and
+the interpreter's, each instance within a budget of CPU seconds (those that
+do not enumerate in it, or pass the flat model's limits, are named).
+
     python benchmarks/flat_scale.py                  # 25 x 20 grid, battery 10: 10^5 states
     python benchmarks/flat_scale.py --width 50       # 2 x 10^5 states
+    python benchmarks/flat_scale.py --ippc --runs 3  # states/s on the IPPC 2011 instances that enumerate
 """
 
 from __future__ import annotations
 
 import argparse
 import gc
+import importlib.util
+import os
 import time
 
 import numpy as np
@@ -38,8 +46,13 @@ def main() -> None:
     ap.add_argument("--battery", type=int, default=10)
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--kernel", choices=("numba", "numpy", "vm", "off"), default="numba")
+    ap.add_argument("--ippc", action="store_true", help="states/s on IPPC 2011 instances instead")
+    ap.add_argument("--budget", type=float, default=30.0, help="--ippc: CPU seconds an instance may take")
     args = ap.parse_args()
     from symbio.compiler.mdp.kernel import kernel_for
+
+    if args.ippc:
+        return ippc(args)
 
     t0 = time.perf_counter()
     model = validate(service_robot(args.width, args.height, args.battery))
@@ -84,6 +97,47 @@ def main() -> None:
     print(f"build_flat: median {np.median(times):.2f} s over {args.runs} runs "
           f"(min {min(times):.2f}, max {max(times):.2f}); flat model arrays {model_mib:.0f} MiB; "
           f"builder's peak above the resident set {'n/a' if peak is None else f'{peak / 1024:.0f} MiB'}")
+
+
+IPPC_2011 = {"SysAdmin": range(1, 6), "GameOfLife": range(1, 6), "Elevators": range(1, 6)}
+
+
+def ippc(args) -> None:
+    from symbio.compiler import compile_file
+    from symbio.compiler.mdp.flatten import build_flat
+    from symbio.compiler.mdp.kernel import kernel_for
+    from symbio.errors import LimitError
+
+    spec = importlib.util.find_spec("rddlrepository")
+    if spec is None:
+        raise SystemExit("needs the rddlrepository package (pip install 'symbio[test]')")
+    root = os.path.join(os.path.dirname(spec.origin), "archive", "competitions", "IPPC2011")
+    engines = [args.kernel, "off"] if args.kernel != "off" else ["off"]
+    print(f"flat builds on IPPC 2011, median of {args.runs} runs, engines {', '.join(engines)}"
+          f" (a budget of {args.budget:g} CPU s per build)")
+    print(f"{'instance':14s} {'engine':6s} {'states':>8s} {'transitions':>12s} {'seconds':>8s} {'states/s':>10s}")
+    for domain, numbers in IPPC_2011.items():
+        for number in numbers:
+            base = os.path.join(root, domain, "MDP")
+            model = compile_file(os.path.join(base, "domain.rddl"), os.path.join(base, f"instance{number}.rddl")).model
+            for engine in engines:
+                use = False if engine == "off" else engine
+                if use:
+                    kernel_for(model, use).warm()
+                times = []
+                try:
+                    for _ in range(args.runs):
+                        gc.collect()
+                        t0 = time.perf_counter()
+                        flat = build_flat(model, use_kernel=use, budget_s=args.budget)
+                        times.append(time.perf_counter() - t0)
+                except LimitError as err:  # the budget, or the flat model's limits
+                    print(f"{domain + ' ' + str(number):14s} {engine:6s} not enumerated: {str(err)[:90]}")
+                    break
+                t = float(np.median(times))
+                print(f"{domain + ' ' + str(number):14s} {engine:6s} {flat.n_states:8d} {flat.transitions.nnz:12d}"
+                      f" {t:8.3f} {flat.n_states / t:10.0f}")
+                del flat
 
 
 if __name__ == "__main__":
