@@ -94,8 +94,26 @@ def _bool_index(v, ti, fi):
 
 @_jit
 def _num_index(srt, order, v):
-    for i in range(srt.size):
-        if srt[i] == v:
+    lo = 0
+    hi = srt.size
+    while lo < hi:  # the first value not below v (NaN: none is below it, and none equals it)
+        mid = (lo + hi) >> 1
+        if srt[mid] < v:
+            lo = mid + 1
+        else:
+            hi = mid
+    if lo < srt.size and srt[lo] == v:
+        return order[lo]
+    return -1
+
+
+@_jit
+def _range_index(first, n, order, v):
+    # the sorted values are first, first + 1, ..., first + n - 1 (integers): v's position by subtraction
+    k = v - first
+    if 0 <= k < n:
+        i = int(k)
+        if i == k:
             return order[i]
     return -1
 
@@ -299,6 +317,10 @@ class Source:
     n_next: int
     max_outcomes: int
     branch_reward: tuple[bool, ...]  # per action: does its (specialised) reward read the branches?
+    # per action, per variable (interm first): do its rules under that action read the branch (an intermediate or
+    # next-state value)? Those that do not have the same outcomes on every branch of a state, which the
+    # enumeration evaluates once per state
+    branch_dep: tuple[tuple[bool, ...], ...] = ()
 
 
 def _indent(lines, n=1):
@@ -365,6 +387,10 @@ class ModelSource:
         if self.vector:
             return [f"_v = {num} + np.zeros(n)", f"_pos = np.clip(np.searchsorted({srt}, _v), 0, {t.size - 1})",
                     f"{out} = np.where({srt}[_pos] == _v, {order}[_pos], -1)"]
+        values = [float(x) for x in t.num_sorted]
+        if (values and abs(values[0]) + len(values) < 2.0**52 and values[0] == int(values[0])
+                and all(x == values[0] + i for i, x in enumerate(values))):
+            return [f"{out} = _range_index({_float(values[0])}, {len(values)}, {order}, {num})"]
         return [f"{out} = _num_index({srt}, {order}, {num})"]
 
     def _cpd_scalar(self, cpd: CPD, t, layer: Layer, index: int, tag: str) -> list[str]:
@@ -560,6 +586,12 @@ class ModelSource:
                 out += [f"    {'if' if pos == 0 else 'elif'} pos == {pos}:",
                         f"        return dist_{pos}(cur, itm, nxt, act, ok, op)"]
             out += ["    return -1", ""]
+        reads = tuple(_reads_branch(cpd) for _, _, cpd, _ in cpds)
+        if self.specs is None:  # (as many actions as the decision lists are split for, at most)
+            branch_dep = tuple(reads for _ in model.actions)
+        else:
+            branch_dep = tuple(tuple(r and _reads_branch(specialize_cpd(cpd, None, None, spec))
+                                     for r, (_, _, cpd, _) in zip(reads, cpds)) for spec in self.specs)
         branch_reward = []
         for a, action in enumerate(model.actions):
             r = specialize_reward(model.reward, action.assignment, doms)
@@ -575,7 +607,18 @@ class ModelSource:
             head.append(f"{name} = np.array([{shown}], dtype={dtype})")
         out = [(("@_inline\n" if x.startswith("def dist") else "@_jit\n") + x) if x.startswith("def ") else x for x in out]
         text = "\n".join(head) + "\n\n" + "\n".join(out) + "\n"
-        return Source(text, self.vector, len(model.interm_vars), len(model.state_vars), K, tuple(branch_reward))
+        return Source(text, self.vector, len(model.interm_vars), len(model.state_vars), K, tuple(branch_reward),
+                      branch_dep)
+
+
+def _reads_branch(cpd: CPD) -> bool:
+    """Whether a CPD's rules (conditions, probabilities, values) read an intermediate or next-state variable."""
+    for rule in cpd.rules:
+        exprs = [rule.condition] + [x for o in rule.dist.outcomes for x in (o.prob, o.value)]
+        for e in exprs:
+            if any(ref.layer in (Layer.INTERM, Layer.NEXT) for ref in refs(e)):
+                return True
+    return False
 
 
 _GLOBAL = re.compile(r"\b(_[CQOXGA-Z]+\d*)\b(?!\()")
