@@ -95,8 +95,8 @@ class UctBackend:
         """Before many decisions (a session, ``evaluate``): load the compiled search kernel, if numba is installed.
 
         Decisions on the factored model then expand states through it (about
-        ten times the trials a second); without it they batch states through
-        the numpy sampler. ``SYMBIO_KERNEL=off`` keeps the latter.
+        twice the trials a second); without it they batch states through the
+        numpy sampler. ``SYMBIO_KERNEL=off`` keeps the latter.
         """
         if search_kernel_cold():
             # a one-time wait that would otherwise look like a hang (stderr: stdout may be JSON)
