@@ -291,3 +291,45 @@ def test_the_kernel_world_draws_the_samplers_successors_and_values_them_alike():
     q_fast = FactoredHeuristic(fast, 1.0, 40, 2000).q(info, 40)
     q_slow = FactoredHeuristic(slow, 1.0, 40, 2000).q(slow_info, 40)
     assert q_fast == pytest.approx(q_slow, abs=1e-9)
+
+
+@NEEDS_NUMBA
+def test_the_search_kernel_is_used_where_compiled_and_a_short_decision_never_waits_for_its_load(monkeypatch):
+    """Unset SYMBIO_KERNEL: the VM where it is compiled on the machine; off/numpy/numba: the numpy sampler; a
+    process that has not loaded it yet loads it only when allowed (a decision under a short deadline is not)."""
+    import subprocess
+    import sys
+
+    from symbio.compiler.mdp.kernel import search_kernel, vm
+
+    vm.evaluator()  # compiled on this machine (once), and loaded in this process
+    model = random_model(10, 2, n_succ=2, seed=0, horizon=3)
+    for name in ("off", "numpy", "numba"):
+        monkeypatch.setenv("SYMBIO_KERNEL", name)
+        assert search_kernel(model) is None
+    monkeypatch.delenv("SYMBIO_KERNEL")
+    assert search_kernel(model).engine == "vm"
+    code = ("from symbio.testing import random_model\n"
+            "from symbio.compiler.mdp.kernel import search_kernel, vm\n"
+            "m = random_model(10, 2, n_succ=2, seed=0, horizon=3)\n"
+            "print(search_kernel(m, load=False) is None, vm.loaded(), search_kernel(m, load=True).engine, vm.loaded())")
+    env = {k: v for k, v in os.environ.items() if k != "SYMBIO_KERNEL"}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["True", "False", "vm", "True"]
+
+
+def test_a_decision_leaves_the_cyclic_collector_as_it_found_it():
+    """A decision runs with the collector off (its pauses outlast short deadlines) and restores it."""
+    import gc
+
+    problem = Problem(random_model(10, 2, n_succ=2, seed=0, horizon=3))
+    assert gc.isenabled()
+    UctBackend().solve(problem, uct(seed=0, trials=20))
+    assert gc.isenabled()
+    gc.disable()
+    try:
+        UctBackend().solve(problem, uct(seed=0, trials=20))
+        assert not gc.isenabled()
+    finally:
+        gc.enable()
