@@ -57,6 +57,9 @@ def world(monkeypatch):
 
     def choose(name: str) -> str:
         monkeypatch.setenv("SYMBIO_KERNEL", "vm" if name == "factored-vm" else "off")
+        if name == "factored-vm":  # compiled (once per machine) and loaded before any timed decision
+            from symbio.compiler.mdp.kernel import vm
+            vm.evaluator()
         return name.split("-")[0]
 
     return choose
