@@ -22,7 +22,7 @@ def runner():
 
 @pytest.fixture(scope="session", autouse=True)
 def compiled_hype_loop():
-    """Compile HYPE's numba loop once, in this process, before any test runs.
+    """Compile HYPE's numba loop and the search kernel's evaluator once, in this process, before any test runs.
 
     The first compile (no cache yet) takes 20-90 s on this 2-core machine;
     numba then caches the machine code beside the module. Done here, every
@@ -31,6 +31,10 @@ def compiled_hype_loop():
     in about a second instead of compiling under a test's timeout.
     """
     from symbio.backends.hype_mc import compiled
+    from symbio.compiler.mdp.kernel import warm_search_kernel
 
     compiled.warm()
+    # the online planners' search kernel too (UCT's factored world, HYPE's factored path): compiled here, every
+    # test sees the same default (the kernel where it is compiled), on a fresh machine as on a warm one
+    warm_search_kernel()
     yield
