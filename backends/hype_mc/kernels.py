@@ -428,6 +428,10 @@ class FactoredKernel:
         self.state_dtype = np.int64
         self._info: dict[bytes, StateInfo] = {}
         self._needed = _reward_closure(model)
+        interm_needed, next_needed = self._needed
+        # the same, as the search kernel's variable positions (intermediates first)
+        positions = sorted(interm_needed) + [len(model.interm_vars) + j for j in sorted(next_needed)]
+        self._reward_positions = np.array(positions, dtype=np.int64)
 
     def key(self, state) -> bytes:
         return np.asarray(state, dtype=np.int64).tobytes()
@@ -456,9 +460,8 @@ class FactoredKernel:
         n = rows.shape[0]
         interm_needed, next_needed = self._needed
         if sm.kernel is not None and n:
-            positions = sorted(interm_needed) + [len(sm.interm) + j for j in sorted(next_needed)]
             try:
-                return sm.kernel.expected_rewards(rows, actions, np.array(positions, dtype=np.int64))
+                return sm.kernel.expected_rewards(rows, actions, self._reward_positions)
             except KernelFallback:  # a row in error: the interpreter names it
                 pass
         batch = sm.batch(rows, actions)

@@ -24,9 +24,7 @@ import numpy as np
 
 from ...compiler.mdp.evaluate import full
 from ...compiler.mdp.kernel import KernelFallback
-from ...compiler.mdp.flatten import describe_values
-from ...errors import ModelError
-from .world import StateInfo
+from .world import StateInfo, no_action
 
 
 def steps_worth(k: int, discount: float) -> float:
@@ -131,8 +129,7 @@ class FactoredHeuristic:
             if term[j]:
                 self.det[k] = (float(treward[j]), [], [], [])
             elif j not in grouped:
-                raise ModelError("no action is applicable in the non-terminal state "
-                                 + describe_values(sm.model, rows[j]))
+                raise no_action(sm.model, rows[j])
             else:
                 self.det[k] = (None,) + grouped[j]
 

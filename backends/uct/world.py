@@ -44,6 +44,11 @@ from ...errors import ModelError
 from .branches import enumerate_pairs
 
 
+def no_action(model, row: np.ndarray) -> ModelError:
+    """The error of a non-terminal state in which no action is applicable."""
+    return ModelError("no action is applicable in the non-terminal state " + describe_values(model, row))
+
+
 class OutOfTime(Exception):
     """A world call would pass the deadline (the search abandons the trial)."""
 
@@ -284,8 +289,7 @@ class FactoredWorld(_Timed):
         acts = np.flatnonzero(k.applicable1(row)).tolist()
         self.record(t0)
         if not acts:
-            raise ModelError("no action is applicable in the non-terminal state "
-                             + describe_values(self.sampler.model, row))
+            raise no_action(self.sampler.model, row)
         return StateInfo(key, False, 0.0, acts, [None] * len(acts), None, self._outcome)
 
     def _outcome(self, info: StateInfo, i: int) -> Outcomes:
@@ -356,8 +360,7 @@ class FactoredWorld(_Timed):
             else:
                 acts, outs = per_state[j]
                 if not acts:
-                    raise ModelError("no action is applicable in the non-terminal state "
-                                     + describe_values(self.sampler.model, rows[j]))
+                    raise no_action(self.sampler.model, rows[j])
                 self.cache[k] = StateInfo(k, False, 0.0, acts, outs)
 
     def _branches(self, row: np.ndarray, a: int):

@@ -586,11 +586,11 @@ class ModelSource:
                 out += [f"    {'if' if pos == 0 else 'elif'} pos == {pos}:",
                         f"        return dist_{pos}(cur, itm, nxt, act, ok, op)"]
             out += ["    return -1", ""]
-        reads = tuple(_reads_branch(cpd) for _, _, cpd, _ in cpds)
+        reads = tuple(reads_branch(cpd) for _, _, cpd, _ in cpds)
         if self.specs is None:  # (as many actions as the decision lists are split for, at most)
             branch_dep = tuple(reads for _ in model.actions)
         else:
-            branch_dep = tuple(tuple(r and _reads_branch(specialize_cpd(cpd, None, None, spec))
+            branch_dep = tuple(tuple(r and reads_branch(specialize_cpd(cpd, None, None, spec))
                                      for r, (_, _, cpd, _) in zip(reads, cpds)) for spec in self.specs)
         branch_reward = []
         for a, action in enumerate(model.actions):
@@ -611,7 +611,7 @@ class ModelSource:
                       branch_dep)
 
 
-def _reads_branch(cpd: CPD) -> bool:
+def reads_branch(cpd: CPD) -> bool:
     """Whether a CPD's rules (conditions, probabilities, values) read an intermediate or next-state variable."""
     for rule in cpd.rules:
         exprs = [rule.condition] + [x for o in rule.dist.outcomes for x in (o.prob, o.value)]

@@ -22,11 +22,10 @@ import time
 
 import numpy as np
 
-from ...ir.expr import Layer, refs
 from ...ir.model import Model
 from ..evaluate import Tables
 from . import drivers
-from .codegen import Unsupported, generate
+from .codegen import Unsupported, generate, reads_branch
 from .load import available, load
 from .tables import translate
 from .vm import VmModule
@@ -392,10 +391,8 @@ class Kernel:
         """Per next-state variable: 1 where its rules read a next-state (or intermediate) value."""
         got = self.__dict__.get("_reads_next")
         if got is None:
-            got = self._reads_next = np.array([int(any(
-                ref.layer in (Layer.NEXT, Layer.INTERM) for rule in cpd.rules
-                for expr in (rule.condition, *(x for o in rule.dist.outcomes for x in (o.prob, o.value)))
-                for ref in refs(expr))) for cpd in self.model.next_cpds], dtype=np.int64)
+            got = self._reads_next = np.array([int(reads_branch(cpd)) for cpd in self.model.next_cpds],
+                                              dtype=np.int64)
         return got
 
 
