@@ -2,7 +2,7 @@
 
 ``build_flat(model)`` with ``SYMBIO_KERNEL`` unset expands on the VM when its
 evaluator is loaded in the process (the session's conftest loads it), on the
-interpreter for half a CPU second and then on the VM when it is only compiled
+interpreter for a CPU second (the VM's load) and then on the VM when it is only compiled
 on the machine, and on the interpreter when ``SYMBIO_KERNEL=off`` or the
 evaluator was never compiled; every way gives the interpreter's arrays.
 """
@@ -115,3 +115,48 @@ def test_each_actions_lists(model):
         assert table.size == 2 * nv + 1 and not table.any()
     assert plain.branch_dep is None and program.I.size > plain.I.size
     assert entries.MAX_SPECIALISED_LISTS >= len(model.actions) * nv
+
+
+def test_each_actions_lists_skip_the_rules_a_state_rules_out():
+    """The enumeration's decision lists drop the tests of the action (they hold wherever the list is read)
+    and are indexed by a state variable: for each of its values, the rules scanned are the list's rules in
+    order less exactly those that test the variable for another value. First match then finds the rule
+    the whole list finds (the flat models are the interpreter's: tests/test_kernel.py)."""
+    import os
+
+    import symbio
+    from symbio.compiler import DdcOptions, compile_file
+    from symbio.compiler.mdp.kernel import tables as T
+
+    repo = os.path.dirname(symbio.__file__)
+    model = compile_file(os.path.join(repo, "domains", "ddc", "mission.pl"), None, DdcOptions(
+        observations=os.path.join(repo, "domains", "ddc", "scenarios", "mission_kitchen_1.pl"))).model
+    program = translate(model, per_action=True)
+    I = program.I
+    ns, nv = len(model.state_vars), len(model.state_vars) + len(model.interm_vars)
+    action_addr = 2 * ns + len(model.interm_vars)
+    conj = indexed = 0
+    for row in range(nv, nv * (len(model.actions) + 1)):
+        c = int(I[T.H_CPDS]) + T.CPD_WIDTH * row
+        first, n, ix = int(I[c]), int(I[c + 1]), int(I[c + 4])
+        tests = []
+        for i in range(n):
+            q = first + T.RULE_WIDTH * i
+            rows = []
+            if I[q + 4] == T.TEST_CONJ:
+                conj += 1
+                b = int(I[q + 5])
+                rows = [tuple(int(x) for x in I[b + 3 * k:b + 3 * k + 3]) for k in range(int(I[q + 6]))]
+                assert all(a < action_addr for a, _, _ in rows)  # no action test left
+            tests.append(rows)
+        if not ix:
+            continue
+        indexed += 1
+        x, size = int(I[ix]), int(I[ix + 1])
+        assert x < ns and size == len(model.state_vars[x].domain) + 1
+        for v in range(size):
+            got = [int(r) for r in I[ix + int(I[ix + 2 + v]):ix + int(I[ix + 3 + v])]]
+            ruled_out = [i for i, rows in enumerate(tests) if any(a == x and (k == v) == bool(neg) for a, k, neg in rows)]
+            assert got == [i for i in range(n) if i not in ruled_out], (row, v)
+        assert sum(int(I[ix + 3 + v]) - int(I[ix + 2 + v]) for v in range(size)) <= T.INDEX_SHARE * n * size
+    assert conj > 100 and indexed > 50, (conj, indexed)

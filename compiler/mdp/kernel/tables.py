@@ -168,6 +168,10 @@ class _Writer:
         self.I_extra.extend(int(x) for x in values)
         return off
 
+    def index_table(self, values) -> int:
+        """An int table in the extra section whose offset, made absolute, a list header holds (never 0)."""
+        return self.extra(values) + 1  # (+ 1: the header's 0 means no index; undone with the fix-up)
+
     # --- instructions ------------------------------------------------------------
 
     def pos(self) -> int:
@@ -587,11 +591,14 @@ def translate(model: Model, tables: Tables | None = None, columns: bool = False,
     cpds += [(c, tables.state[j], j) for j, c in enumerate(model.next_cpds)]
 
     conjunctions: dict[int, list[int]] = {}  # condition's expression id -> its test
+    action_tests = _ActionTests(model) if per_action else None
+    indexes: dict = {}  # a decision list's variable tests -> its rule index (:func:`_rule_index`)
 
     def write(cpd, t, index, conj: bool = False) -> list[int]:
         """One decision list's rules and outcomes; its header row (``conj``: TEST_CONJ where it applies)."""
         nonlocal K, rules, outs
         first = len(rules) // RULE_WIDTH
+        tested = []  # per rule, its (addr, index, negated) variable tests (conj: the index below)
         for rule in cpd.rules:
             K = max(K, len(rule.dist.outcomes))
             cond = w.expression(rule.condition, "bool")
@@ -599,11 +606,13 @@ def translate(model: Model, tables: Tables | None = None, columns: bool = False,
             if conj and test[0] == TEST_EVAL and isinstance(rule.condition, And) and len(rule.condition.args) <= MAX_CONJ:
                 hit = conjunctions.get(cond)  # (one table per condition, however many lists hold its rule)
                 if hit is None:
-                    tests = [w.var_test(x) for x in rule.condition.args]
-                    hit = conjunctions[cond] = (
-                        [TEST_CONJ, w.extra([v for a, k, neg in tests for v in (a, k, int(neg))]), len(tests)]
-                        if all(x is not None for x in tests) else test)
-                test = hit
+                    hit = conjunctions[cond] = _conj_test(w, action_tests, rule.condition.args) or (test, ())
+                test = hit[0]
+                tested.append(hit[1])
+            elif test[0] in (TEST_VAR, TEST_NVAR):
+                tested.append(((test[1], test[2], test[0] == TEST_NVAR),))
+            else:
+                tested.append(())
             const = all(isinstance(o.prob, Const) and isinstance(o.value, Const) for o in rule.dist.outcomes)
             off = len(outs)
             if const:
@@ -639,13 +648,13 @@ def translate(model: Model, tables: Tables | None = None, columns: bool = False,
             arg = t.size
         elif d.kind is DefaultKind.VALUE:
             arg = t.index_of_value(d.value)
-        return [first, len(cpd.rules), kind, arg, 0]
+        return [first, len(cpd.rules), kind, arg, _rule_index(w, tested, indexes) if conj else 0]
 
     for cpd, t, index in cpds:  # the model's own lists: rows 0 .. nv - 1
         cpd_rows.append(write(cpd, t, index))
     deps = None
     if per_action:  # then each action's: rows (a + 1) * nv + pos
-        tests = _ActionTests(model)
+        tests = action_tests
         nv = len(cpds)
         per_pos = []  # per variable, each action's decision list: (header row, depths its rules read)
         for pos, (cpd, t, index) in enumerate(cpds):
@@ -748,6 +757,8 @@ def translate(model: Model, tables: Tables | None = None, columns: bool = False,
                 out_arr[o + 2] += extra_off
     for row in cpd_rows:
         row[0] = rules_off + RULE_WIDTH * row[0]
+        if row[4]:  # a rule index (:func:`_rule_index`)
+            row[4] += extra_off - 1
     if cpd_rows:
         I[cpds_off:rules_off] = np.array(cpd_rows, dtype=np.int64).ravel()
     I[rules_off:outs_off] = rule_arr.ravel()
@@ -756,7 +767,8 @@ def translate(model: Model, tables: Tables | None = None, columns: bool = False,
     I[rew_off:trew_off] = rew
     I[trew_off:size] = trew
     F = np.array(w.F if w.F else [0.0], dtype=np.float64)
-    branch = tuple(_reads_branches(specialize_reward(model.reward, a.assignment, doms)) for a in model.actions)
+    branch = ((False,) * nact if not _reads_branches(model.reward)  # (no action's terms can, then)
+              else tuple(_reads_branches(specialize_reward(model.reward, a.assignment, doms)) for a in model.actions))
     if per_action:
         return Program(I, F, ni, ns, int(I[H_NVALS]), K, int(I[H_STACK]), branch, tuple(deps), reward_at + rew_off)
     return Program(I, F, ni, ns, int(I[H_NVALS]), K, int(I[H_STACK]), branch)
@@ -782,6 +794,10 @@ class _ActionTests:
         hit = self.memo.get(id(cond))
         if hit is not None and hit[0] is cond:
             return hit[1]
+        got = self.literal(cond)
+        if got is not None:
+            self.memo[id(cond)] = (cond, got)
+            return got
         got = self.all
         if isinstance(cond, And):
             for x in cond.args:
@@ -791,13 +807,22 @@ class _ActionTests:
                 got = 0
                 for x in cond.args:
                     got |= self.mask(x)
-        elif isinstance(cond, Cmp) and cond.op == "==":
-            if _action_ref(cond.left) and isinstance(cond.right, Const):
-                got = self._equal(cond.left.index, cond.right.value)
-            elif _action_ref(cond.right) and isinstance(cond.left, Const):
-                got = self._equal(cond.right.index, cond.left.value)
         self.memo[id(cond)] = (cond, got)
         return got
+
+    def literal(self, cond: Expr) -> int | None:
+        """The exact mask of a test of one action variable (``a``, ``a == v``, their negations), else None."""
+        if isinstance(cond, Not):
+            got = self.literal(cond.arg)
+            return None if got is None else self.all & ~got
+        if _action_ref(cond) and self.doms[cond.index] and all(isinstance(v, bool) for v in self.doms[cond.index]):
+            return self._equal(cond.index, True)
+        if isinstance(cond, Cmp) and cond.op == "==":
+            if _action_ref(cond.left) and isinstance(cond.right, Const):
+                return self._equal(cond.left.index, cond.right.value)
+            if _action_ref(cond.right) and isinstance(cond.left, Const):
+                return self._equal(cond.right.index, cond.left.value)
+        return None
 
     def _equal(self, i: int, v) -> int:
         got = 0
@@ -812,6 +837,81 @@ class _ActionTests:
             if same:
                 got |= actions
         return got
+
+
+def _conj_test(w: _Writer, action_tests: _ActionTests, args) -> list[int] | None:
+    """A per-action list's condition ``and(args)`` as (TEST_CONJ, table, n), or None where an operand is
+    not a variable test.
+
+    A test of an action variable is left out: the list holds the rule only under the actions its
+    :meth:`_ActionTests.mask` keeps, where such a conjunct holds. The others are ordered by how rarely
+    they hold (``x == k`` of a variable of d values about 1/d of the time, ``x != k`` 1 - 1/d: stable
+    among equals), so a rule that does not fire is left at its first test more often; the conjunction is
+    pure, so its order does not change its value.
+    """
+    rows = []
+    for x in args:
+        got = w.var_test(x)
+        if got is None:
+            return None
+        ref = x.arg if isinstance(x, Not) else x
+        ref = ref.left if isinstance(ref, Cmp) else ref
+        if ref.layer is Layer.ACTION and action_tests.literal(x) is not None:
+            continue
+        size = max(w.tables.layer(ref.layer)[ref.index].size, 2)
+        rows.append((1 - 1 / size if got[2] else 1 / size, got))
+    rows.sort(key=lambda r: r[0])
+    tests = tuple(r[1] for r in rows)
+    return [TEST_CONJ, w.extra([v for a, k, neg in tests for v in (a, k, int(neg))]), len(rows)], tests
+
+
+# a decision list of the enumeration with at least this many rules is indexed by a state variable's value
+# when that leaves at most this share of its rules to scan (on average over the variable's values)
+INDEX_RULES, INDEX_SHARE = 3, 0.6
+
+
+def _rule_index(w: _Writer, tested, memo: dict) -> int:
+    """The extra-section offset (relative; 0: none) of a decision list's index by one state variable.
+
+    ``tested``: per rule, the (addr, index, negated) variable tests its condition is the conjunction of
+    (empty: it is tested otherwise). For each value v of the variable X chosen, the rules a row with X = v
+    can fire (those that do not test X against another value, in their order): first match scans only
+    them and finds the same rule. The table: [X's address, n values (its domain and the undefined
+    value), n + 1 offsets from the table's start, then per value its rules' numbers in the list].
+    X is the current-state variable most rules test for a value; lists with the same tests share a table.
+    """
+    n = len(tested)
+    if n < INDEX_RULES:
+        return 0
+    key = tuple(tested)
+    hit = memo.get(key)
+    if hit is not None:
+        return hit
+    count: dict[int, int] = {}
+    for tests in tested:
+        for a, _, neg in tests:
+            if a < w.ns and not neg:
+                count[a] = count.get(a, 0) + 1
+    got = 0
+    if count:
+        a = max(sorted(count), key=count.get)
+        size = w.tables.state[a].size + 1
+        per_value: list[list[int]] = [[] for _ in range(size)]
+        for i, tests in enumerate(tested):
+            allowed = None  # the values of X under which rule i may fire (None: any)
+            for b, k, neg in tests:
+                if b == a:
+                    mine = {k} if not neg else set(range(size)) - {k}
+                    allowed = mine if allowed is None else allowed & mine
+            for v in (range(size) if allowed is None else sorted(allowed)):
+                per_value[v].append(i)
+        if sum(len(x) for x in per_value) <= INDEX_SHARE * n * size:
+            ptr = [2 + size + 1]
+            for x in per_value:
+                ptr.append(ptr[-1] + len(x))
+            got = w.index_table([a, size] + ptr + [i for x in per_value for i in x])
+    memo[key] = got
+    return got
 
 
 def _action_ref(e: Expr) -> bool:

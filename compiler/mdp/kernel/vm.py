@@ -1806,8 +1806,15 @@ def _xdist(I, F, pos, vals, ok, op, st):
 @_hot_inline
 def _xrules(I, F, c, vals, ok, op, st):
     first = I[c]
-    for i in range(I[c + 1]):
-        q = first + {RULE_WIDTH} * i
+    n = I[c + 1]
+    ix = I[c + 4]  # the list's index by a state variable (tables._rule_index), or 0
+    lo = 0
+    if ix != 0:  # only the rules a row with that variable's value can fire, in their order
+        at = ix + 2 + vals[I[ix]]
+        lo = ix + I[at]
+        n = I[at + 1] - I[at]
+    for i in range(n):
+        q = first + {RULE_WIDTH} * (I[lo + i] if ix != 0 else i)
         t = I[q + 4]
         if t == {TEST_VAR}:
             hit = vals[I[q + 5]] == I[q + 6]
