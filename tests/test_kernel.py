@@ -556,3 +556,40 @@ def test_a_type_error_keeps_the_interpreter(engine):
     model = replace(model, next_cpds=(CPD((bad,), Default(DefaultKind.PERSIST)),) + model.next_cpds[1:])
     assert kernel_for(model, engine) is None
     assert flat_or_error(model, False)[1][0] is ModelError
+
+
+# --- the flat builder's small levels, in one compiled call ---------------------------------------------
+
+
+def coins(n: int) -> Model:
+    """n fair coins flipped by ``flip`` (2^n branches; only while every coin shows tails), kept by ``keep``."""
+    coins_ = tuple(Variable(f"c{i}", (False, True), VarType.BOOL) for i in range(n))
+    flip = eq(ACT, "flip")
+    cpds = tuple(CPD((Rule(flip, Categorical((Outcome(Const(0.5), Const(True)), Outcome(Const(0.5), Const(False))))),),
+                     Default(DefaultKind.PERSIST, generated=True)) for _ in range(n))
+    heads = Arith("+", tuple(Ref(Layer.CUR, i) for i in range(n)))
+    return Model(
+        name=f"coins-{n}", language="ir", state_vars=coins_,
+        action_vars=(Variable("action", ("flip", "keep"), VarType.ENUM),),
+        actions=(Action("flip", (0,), And(tuple(eq(Ref(Layer.CUR, i), False) for i in range(n)))),
+                 Action("keep", (1,), TRUE)), next_cpds=cpds,
+        reward=Reward(RewardMode.ADDITIVE, (RewardTerm(TRUE, heads),)),
+        initial=(InitialState(1.0, (False,) * n),), discount=0.9, horizon=3)
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_a_level_whose_branches_overflow_the_buffer(engine):
+    """13 coins: the first level (one state) has 8,192 branches, past the level's first buffer (4,096)."""
+    ref = check_flat(coins(13), engine)
+    assert ref.n_states == 2 ** 13 and ref.transitions.nnz == 2 ** 13 + 2 ** 13
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_too_many_branches_are_named_alike(engine, monkeypatch):
+    """A state with more branches than a batch may hold: the same located limit on every engine."""
+    from symbio.compiler.mdp import flatten
+
+    monkeypatch.setattr(flatten, "MAX_BRANCHES", 100)
+    _, err = flat_or_error(coins(7), False)
+    assert err is not None and err[0] is LimitError and "more than 100 successor branches under flip" in err[1]
+    assert flat_or_error(coins(7), engine)[1] == err

@@ -33,6 +33,9 @@ DEFAULT_MAX_STATES = 2_000_000
 COMPILE_BUDGET_S = 5.0
 _CHUNK_ROWS = 1 << 18  # rows of one batch of (state, action) pairs
 _FLUSH_ROWS = 1 << 22  # successor rows held before they become state ids
+# a BFS level of at most this many (state, action) pairs is expanded in one compiled call (the kernel's
+# Kernel.expand_level; a call per action and batch costs ~20 us, more than a small level's rows)
+_LEVEL_PAIRS = 1 << 14
 DEFAULT_MAX_TRANSITIONS = 50_000_000
 # CPU seconds the default build runs on the interpreter before it loads the table-driven kernel's evaluator
 # (compiled on the machine, not loaded in the process: about a second of numba's start-up and cache). As
@@ -273,6 +276,18 @@ class _Budget:
                 f" and {self.branches:,} successor branches (give --max-states N to enumerate up to N states)")
 
 
+def _too_many_branches(model: Model, row: np.ndarray, a: int) -> LimitError:
+    return LimitError(
+        f"the state {describe_values(model, row)} has more than {MAX_BRANCHES} successor branches under"
+        f" {model.action_label(a)}; the flat model cannot hold them (use a sampling backend: --backend hype)")
+
+
+def _too_many_transitions(limit: int, states: int) -> LimitError:
+    return LimitError(
+        f"more than {limit} transitions (at {states} states so far); the flat model would not fit in memory:"
+        " use a sampling backend (--backend hype)")
+
+
 def build_flat(model: Model, max_states: int = DEFAULT_MAX_STATES, timings: dict | None = None,
                max_transitions: int = DEFAULT_MAX_TRANSITIONS, budget_s: float | None = None,
                use_kernel: bool | str = True) -> FlatModel:
@@ -375,6 +390,20 @@ def build_flat(model: Model, max_states: int = DEFAULT_MAX_STATES, timings: dict
         successor_keys.clear()
         successor_meta.clear()
 
+    def record(a, chunk, nxt, counts, prob, rsum, chunk_hits) -> None:
+        """The branches of rows ``chunk`` of the level (``counts`` per row, ``nxt`` rows or keys) under ``a``."""
+        hits[a] += chunk_hits
+        sources = frontier[chunk]
+        rew_v[a].append(rsum)
+        if sources.size and sources[0] <= last_src[a]:
+            raise AssertionError("the flat builder expanded a state out of order")  # the CSR below needs it
+        last_src[a] = sources[-1] if sources.size else last_src[a]
+        trip_src[a].append(sources)
+        trip_cnt[a].append(counts)
+        trip_p[a].append(prob)
+        successor_keys.append(nxt if nxt.ndim == 1 else codec.encode(nxt))  # (the kernel's keys, or rows)
+        successor_meta.append((a, nxt.shape[0]))
+
     while frontier.size:
         if switch and time.process_time() - started > VM_LOAD_AFTER_S:
             switch = ""
@@ -391,7 +420,30 @@ def build_flat(model: Model, max_states: int = DEFAULT_MAX_STATES, timings: dict
         live = np.flatnonzero(~term)
         pending_rows = 0
         app_all = kernel.applicable(_take(S, live)) if kernel is not None and live.size else None
-        for a in range(A):
+        first_a = 0
+        if app_all is not None and mult is not None and int(np.count_nonzero(app_all)) <= _LEVEL_PAIRS:
+            # a small level: its pairs in one call of the compiled loop (per action, the calls cost more)
+            budget.states, budget.branches = index.count, branches
+            budget.check()
+            level = kernel.expand_level(_take(S, live), app_all, MAX_BRANCHES, mult)
+            if level is not None:
+                first_a = A if level.stop is None else level.stop_action
+                bptr = np.zeros(level.counts.size + 1, dtype=np.int64)
+                np.cumsum(level.counts, out=bptr[1:])
+                for a in range(first_a):
+                    lo, hi = int(level.aptr[a]), int(level.aptr[a + 1])
+                    if lo == hi:
+                        continue
+                    b0, b1 = int(bptr[lo]), int(bptr[hi])
+                    branches += b1 - b0
+                    if branches > max_transitions:
+                        raise _too_many_transitions(max_transitions, index.count)
+                    record(a, live[level.rows[lo:hi]], level.keys[b0:b1], level.counts[lo:hi], level.prob[b0:b1],
+                           level.rsum[lo:hi], level.hits[a])
+                    pending_rows += b1 - b0
+                if level.stop is not None and level.stop[1]:  # too many branches at a row
+                    raise _too_many_branches(model, S[live[level.stop[2]]], first_a)
+        for a in range(first_a, A):
             current_action[0] = a
             if live.size == 0:
                 break
@@ -417,13 +469,7 @@ def build_flat(model: Model, max_states: int = DEFAULT_MAX_STATES, timings: dict
                             pending.append(chunk[done:])
                             chunk = chunk[:done]
                     except TooManyBranches as e:
-                        chunk = chunk[e.row : e.row + 1]
-                        raise LimitError(
-                            f"the state {describe_values(model, S[chunk[0]])} has more than {MAX_BRANCHES}"
-                            f" successor branches under {model.action_label(a)}; the flat model"
-                            " cannot hold them"
-                            " (use a sampling backend: --backend hype)"
-                        ) from None
+                        raise _too_many_branches(model, S[chunk[e.row]], a) from None
                     except KernelFallback:
                         expanded = None  # the interpreter names the error
                 if expanded is None:
@@ -431,32 +477,14 @@ def build_flat(model: Model, max_states: int = DEFAULT_MAX_STATES, timings: dict
                         nxt, src, prob, rsum, chunk_hits = _expand_chunk(program(a), S[chunk], Vs, Vi, budget.check)
                     except _TooManyBranches:
                         if chunk.size == 1:
-                            raise LimitError(
-                                f"the state {describe_values(model, S[chunk[0]])} has more than {MAX_BRANCHES}"
-                                f" successor branches under {model.action_label(a)}; the flat model"
-                                " cannot hold them"
-                                " (use a sampling backend: --backend hype)"
-                            ) from None
+                            raise _too_many_branches(model, S[chunk[0]], a) from None
                         half = chunk.size // 2
                         pending.extend([chunk[half:], chunk[:half]])
                         continue
                 branches += nxt.shape[0]
                 if branches > max_transitions:
-                    raise LimitError(
-                        f"more than {max_transitions} transitions (at {index.count} states so far); the flat"
-                        " model would not fit in memory: use a sampling backend (--backend hype)"
-                    )
-                hits[a] += chunk_hits
-                sources = frontier[chunk]
-                rew_v[a].append(rsum)
-                if sources.size and sources[0] <= last_src[a]:
-                    raise AssertionError("the flat builder expanded a state out of order")  # the CSR below needs it
-                last_src[a] = sources[-1] if sources.size else last_src[a]
-                trip_src[a].append(sources)
-                trip_cnt[a].append(np.bincount(src, minlength=chunk.size))
-                trip_p[a].append(prob)
-                successor_keys.append(nxt if nxt.ndim == 1 else codec.encode(nxt))  # (the kernel's keys, or rows)
-                successor_meta.append((a, nxt.shape[0]))
+                    raise _too_many_transitions(max_transitions, index.count)
+                record(a, chunk, nxt, np.bincount(src, minlength=chunk.size), prob, rsum, chunk_hits)
                 pending_rows += nxt.shape[0]
                 if pending_rows > _FLUSH_ROWS:
                     flush()

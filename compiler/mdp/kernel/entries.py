@@ -19,6 +19,7 @@ from __future__ import annotations
 import os
 import threading
 import time
+from dataclasses import dataclass
 from functools import partial
 
 import numpy as np
@@ -47,6 +48,24 @@ class _Cold(Exception):
 
 class KernelFallback(Exception):
     """A row the kernel cannot decide: evaluate the batch with the interpreter."""
+
+
+@dataclass(frozen=True)
+class Level:
+    """A BFS level's expansion (:meth:`Kernel.expand_level`)."""
+
+    aptr: np.ndarray     # action a's pairs are aptr[a]:aptr[a + 1]
+    rows: np.ndarray     # each pair's row
+    keys: np.ndarray     # the branches, pair after pair: next states' packed keys
+    prob: np.ndarray     # and probabilities
+    rsum: np.ndarray     # per pair: the expected reward
+    counts: np.ndarray   # per pair: its branches
+    hits: np.ndarray     # per action: the default hits, next-state variables first
+    stop: tuple | None   # (first action not expanded, whether for too many branches (else a row in error), the row)
+
+    @property
+    def stop_action(self) -> int | None:
+        return None if self.stop is None else self.stop[0]
 
 
 class TooManyBranches(Exception):
@@ -300,6 +319,54 @@ class Kernel:
         if len(rows_out) == 1:
             return rows_out[0], src_out[0], p_out[0], rsum[:lo], hits, lo
         return np.concatenate(rows_out), np.concatenate(src_out), np.concatenate(p_out), rsum[:lo], hits, lo
+
+    def expand_level(self, states: np.ndarray, app: np.ndarray, max_branches: int, mult: np.ndarray):
+        """Every (row, action) pair of ``app`` (rows x actions) expanded in one call of the compiled loop,
+        each next state as its packed key ``row @ mult``; None where the engine has no such loop (not the
+        table-driven kernel, or the model's lists are not specialised per action).
+
+        Returns a :class:`Level`: the pairs grouped by action (``aptr``, ``rows``), their branches in that
+        order (keys, probabilities), each pair's expected reward and branch count, each action's default
+        hits (next-state variables first). ``stop`` names the first action not expanded and why (a row in
+        error: the caller expands it another way; too many branches at ``stop_row``); else None.
+        """
+        flat = self._flat_program() if self.engine == "vm" else None
+        if flat is None or flat.branch_dep is None or mult is None:
+            return None
+        A, nv = self.n_actions, self.n_vars
+        lv = self.__dict__.get("_level")
+        if lv is None:  # the actions' tables as flat arrays, once
+            dptr = np.zeros(A + 1, np.int64)
+            np.cumsum([d.size for d in flat.branch_dep], out=dptr[1:])
+            lv = self._level = (np.ascontiguousarray(np.concatenate(flat.branch_dep), dtype=np.int64), dptr,
+                                np.ascontiguousarray(flat.reward_at, dtype=np.int64),
+                                np.array(self.branch_reward, dtype=np.bool_))
+        deps, dptr, roffs, need = lv
+        mult_ = np.ascontiguousarray(mult, dtype=np.int64)
+        states = _rows(states)
+        acts, rows = np.nonzero(app.T)  # grouped by action, each action's rows in order
+        aptr = np.zeros(A + 1, np.int64)
+        np.cumsum(np.bincount(acts, minlength=A), out=aptr[1:])
+        P = rows.size
+        cap = max(4096, 4 * P)
+        keys, src, p = np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap)
+        rsum, counts, hits = np.zeros(P), np.zeros(P, np.int64), np.zeros((A, nv), np.int64)
+        a0 = p0 = nb = 0
+        stop = None
+        while True:
+            a0, p0, nb, status = self.module.expand_level(states, rows, aptr, need, mult_, deps, dptr, roffs, a0, p0, nb,
+                                                          keys, src, p, rsum, counts, hits, max_branches)
+            if status == drivers.FULL:  # the pair's branches do not fit: larger buffers, from that pair on
+                cap *= 4
+                keys, src, p = (np.concatenate([x[:nb], np.empty(cap - nb, x.dtype)]) for x in (keys, src, p))
+                continue
+            if status != drivers.OK:
+                stop = (int(a0), status == drivers.TOO_MANY, int(rows[p0]))
+                nb = int(counts[:aptr[a0]].sum())  # (the actions before it are whole)
+            break
+        if self.n_interm:
+            hits = np.concatenate([hits[:, self.n_interm:], hits[:, :self.n_interm]], axis=1)
+        return Level(aptr, rows, keys[:nb], p[:nb], rsum, counts, hits, stop)
 
     def _flat_program(self):
         """The table-driven kernel's tables for the enumeration (with each action's own decision lists and

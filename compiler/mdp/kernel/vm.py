@@ -1615,6 +1615,54 @@ def expand_rows(I, F, K, S, states, act, need_rew, lo, hi, keyed, mult, cbase, d
                    out_p, rsum, hits, maxb, vals, st, okb, opb, work, probs)
 
 
+@_jit
+def expand_level(I, F, K, S, states, pair_rows, aptr, assign, need_rew, mult, deps, dptr, roffs, a0, p0, nb0,
+                 out_keys, out_src, out_p, rsum, counts, hits, maxb):
+    """Every successor branch of a BFS level's (state, action) pairs in one call, keyed (the flat builder's
+    small levels: one call per action and batch cost more than their rows).
+
+    Pairs are grouped by action: action a's are pair_rows[aptr[a]:aptr[a + 1]] (rows of ``states``, in
+    order), expanded as :func:`expand_rows` does on the action's own tables (header rows (a + 1) * NV +
+    pos, deps[dptr[a]:dptr[a + 1]] its branch_dep, roffs[a] its reward, need_rew[a] whether the reward
+    reads a branch), from pair p0 of action a0 on, its branches written from nb0 on. Per pair: its
+    expected reward (rsum) and branch count (counts); per action its default hits (hits[a], positions
+    interm first). Returns (action, pair, branches written, status): FULL stops before the pair whose
+    branches do not fit (the caller grows the buffers and resumes there), ERROR and TOO_MANY at the pair
+    concerned, OK past the last."""
+    NV = I[H_NS] + I[H_NI]
+    NS = I[H_NS]
+    W = max(NV, 1)
+    vals = np.zeros(I[H_NVALS], np.int64)
+    st = np.empty(S)
+    okb = np.empty((W, K), np.int64)
+    opb = np.empty((W, K))
+    work = np.zeros((8, W + 1), np.int64)
+    probs = np.ones(W + 1)
+    sub = np.empty((max(pair_rows.size, 1), max(NS, 1)), np.int64)
+    no_rows = np.zeros((1, max(NS, 1)), np.int64)
+    nb = nb0
+    A = aptr.size - 1
+    for a in range(a0, A):
+        lo = p0 if a == a0 else aptr[a]
+        hi = aptr[a + 1]
+        if lo >= hi:
+            continue
+        m = hi - lo
+        for i in range(m):
+            r = pair_rows[lo + i]
+            for j in range(NS):
+                sub[i, j] = states[r, j]
+        r, n, status = _expand(I, F, sub[:m], assign[a], need_rew[a], 0, m, True, mult, (a + 1) * NV,
+                               deps[dptr[a]:dptr[a + 1]], roffs[a], out_keys[nb:], no_rows, out_src[nb:],
+                               out_p[nb:], rsum[lo:hi], hits[a], maxb, vals, st, okb, opb, work, probs)
+        for b in range(nb, nb + n):
+            counts[lo + out_src[b]] += 1
+        nb += n
+        if status != {OK}:
+            return a, lo + r, nb, status
+    return A, 0, nb, {OK}
+
+
 @_hot
 def _expand(I, F, states, act, need_rew, lo, hi, keyed, mult, cbase, dep, roff, out_keys, out_rows, out_src, out_p,
             rsum, hits, maxb, vals, st, okb, opb, work, probs):
@@ -2002,6 +2050,11 @@ class VmModule:
                                  int(self.I[T.H_REW]), np.zeros(1, np.int64),
                                  np.zeros((1, p.n_next), np.int64), np.zeros(1, np.int64), np.zeros(1), np.zeros(1),
                                  np.zeros(nv, np.int64), 1)
+        A = self.assign.shape[0]
+        self.expand_level(s, np.zeros(0, np.int64), np.zeros(A + 1, np.int64), np.zeros(A, np.bool_),
+                          np.ones(p.n_next, np.int64), np.zeros(0, np.int64), np.zeros(A + 1, np.int64),
+                          np.zeros(A, np.int64), 0, 0, 0, np.zeros(1, np.int64), np.zeros(1, np.int64), np.zeros(1),
+                          np.zeros(1), np.zeros(1, np.int64), np.zeros((A, nv), np.int64), 1)
 
     # the generated module's functions (drivers.SCALAR), same arguments
 
@@ -2044,6 +2097,14 @@ class VmModule:
         p = program or self.program
         return self.m.expand_rows(p.I, p.F, p.max_outcomes, p.stack, states, act, bool(need_rew), lo, hi, bool(keyed),
                                   mult, cbase, dep, roff, out_keys, out_rows, out_src, out_p, rsum, hits, maxb)
+
+    def expand_level(self, states, pair_rows, aptr, need_rew, mult, deps, dptr, roffs, a0, p0, nb0, out_keys, out_src,
+                     out_p, rsum, counts, hits, maxb):
+        """:func:`expand_level` on the enumeration's tables (``translate(per_action=True)``)."""
+        p = self.program
+        return self.m.expand_level(p.I, p.F, p.max_outcomes, p.stack, states, pair_rows, aptr, self.assign, need_rew,
+                                   mult, deps, dptr, roffs, a0, p0, nb0, out_keys, out_src, out_p, rsum, counts, hits,
+                                   maxb)
 
     def step_random(self, state, ua: float, u, mask):
         return self.m.step_random(self.I1, self.F, state, ua, u, mask, self.W, self.FW)
