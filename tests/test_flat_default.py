@@ -146,7 +146,7 @@ def test_each_actions_lists_skip_the_rules_a_state_rules_out():
             if I[q + 4] == T.TEST_CONJ:
                 conj += 1
                 b = int(I[q + 5])
-                rows = [tuple(int(x) for x in I[b + 3 * k:b + 3 * k + 3]) for k in range(int(I[q + 6]))]
+                rows = [(int(x) >> 32, (int(x) >> 1) & 0x7FFFFFFF, int(x) & 1) for x in I[b:b + int(I[q + 6])]]
                 assert all(a < action_addr for a, _, _ in rows)  # no action test left
             tests.append(rows)
         if not ix:

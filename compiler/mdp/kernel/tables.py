@@ -77,7 +77,8 @@ HEADER = 16
 RULE_WIDTH, CONST_WIDTH, OUT_WIDTH, CPD_WIDTH, TERM_WIDTH, PRE_WIDTH = 7, 2, 5, 5, 7, 4
 TEST_EVAL, TEST_VAR, TEST_CONST, TEST_NVAR = 0, 1, 2, 3
 # the enumeration's lists only (``translate(per_action=True)``; any other reader may evaluate the condition
-# instead): a conjunction of variable tests, (TEST_CONJ, table, n): n rows (addr, index, negated) in I
+# instead): a conjunction of variable tests, (TEST_CONJ, table, n): n entries (addr << 32) | (index << 1) |
+# negated in I (:func:`conj_row`)
 TEST_CONJ = 4
 MAX_CONJ = 16
 RULE_CONST, RULE_COMPUTED = 0, 1
@@ -852,7 +853,7 @@ def _conj_test(w: _Writer, action_tests: _ActionTests, args) -> list[int] | None
     rows = []
     for x in args:
         got = w.var_test(x)
-        if got is None:
+        if got is None or not (0 <= got[0] < 2 ** 31 and 0 <= got[1] < 2 ** 30):  # (conj_row's range)
             return None
         ref = x.arg if isinstance(x, Not) else x
         ref = ref.left if isinstance(ref, Cmp) else ref
@@ -862,7 +863,12 @@ def _conj_test(w: _Writer, action_tests: _ActionTests, args) -> list[int] | None
         rows.append((1 - 1 / size if got[2] else 1 / size, got))
     rows.sort(key=lambda r: r[0])
     tests = tuple(r[1] for r in rows)
-    return [TEST_CONJ, w.extra([v for a, k, neg in tests for v in (a, k, int(neg))]), len(rows)], tests
+    return [TEST_CONJ, w.extra([conj_row(a, k, neg) for a, k, neg in tests]), len(rows)], tests
+
+
+def conj_row(addr: int, index: int, negated: bool) -> int:
+    """A TEST_CONJ table's entry: the variable's address (< 2^31), the value index (< 2^30), negated."""
+    return (addr << 32) | (index << 1) | int(negated)
 
 
 # a decision list of the enumeration with at least this many rules is indexed by a state variable's value

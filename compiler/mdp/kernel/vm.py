@@ -1868,11 +1868,12 @@ def _xrules(I, F, c, vals, ok, op, st):
             hit = vals[I[q + 5]] == I[q + 6]
         elif t == {TEST_NVAR}:
             hit = vals[I[q + 5]] != I[q + 6]
-        elif t == {TEST_CONJ}:  # every (addr, index, negated) row of its table holds
+        elif t == {TEST_CONJ}:  # every test of its table holds: (addr << 32) | (index << 1) | negated
             b = I[q + 5]
             hit = True
             for k in range(I[q + 6]):
-                if (vals[I[b + 3 * k]] == I[b + 3 * k + 1]) == (I[b + 3 * k + 2] != 0):
+                x = I[np.uint64(b + k)]  # (unsigned subscripts: no negative-index wraparound in the loop)
+                if (vals[np.uint64(x >> 32)] == ((x >> 1) & 0x7FFFFFFF)) == ((x & 1) != 0):
                     hit = False
                     break
         elif t == {TEST_CONST}:
