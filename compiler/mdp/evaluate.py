@@ -61,9 +61,19 @@ class VarTable:
         if value is UNDEF:
             return self.size
         try:
-            return self.var.domain.index(value)
-        except ValueError:
+            return self._positions[value]
+        except KeyError:
             return -1
+        except TypeError:  # (an unhashable value is in no domain)
+            return -1
+
+    @functools.cached_property
+    def _positions(self) -> dict:
+        """value -> its first index in the domain (``domain.index``'s answer: equal values hash alike)."""
+        got: dict = {}
+        for i, x in enumerate(self.var.domain):
+            got.setdefault(x, i)
+        return got
 
 
 class Tables:
