@@ -120,8 +120,9 @@ def test_each_actions_lists(model):
 def test_each_actions_lists_skip_the_rules_a_state_rules_out():
     """The enumeration's decision lists drop the tests of the action (they hold wherever the list is read)
     and are indexed by a state variable: for each of its values, the rules scanned are the list's rules in
-    order less exactly those that test the variable for another value. First match then finds the rule
-    the whole list finds (the flat models are the interpreter's: tests/test_kernel.py)."""
+    order less exactly those that test the variable for another value, and their conjunctions no longer
+    test it. First match then finds the rule the whole list finds (the flat models are the interpreter's:
+    tests/test_kernel.py)."""
     import os
 
     import symbio
@@ -131,32 +132,49 @@ def test_each_actions_lists_skip_the_rules_a_state_rules_out():
     repo = os.path.dirname(symbio.__file__)
     model = compile_file(os.path.join(repo, "domains", "ddc", "mission.pl"), None, DdcOptions(
         observations=os.path.join(repo, "domains", "ddc", "scenarios", "mission_kitchen_1.pl"))).model
-    program = translate(model, per_action=True)
-    I = program.I
     ns, nv = len(model.state_vars), len(model.state_vars) + len(model.interm_vars)
     action_addr = 2 * ns + len(model.interm_vars)
+
+    def lists(program):
+        """Per header row of the actions' lists: (rule index offset, per rule its conjunction's tests)."""
+        I = program.I
+        got = []
+        for row in range(nv, nv * (len(model.actions) + 1)):
+            c = int(I[T.H_CPDS]) + T.CPD_WIDTH * row
+            first, n = int(I[c]), int(I[c + 1])
+            tests = []
+            for i in range(n):
+                q = first + T.RULE_WIDTH * i
+                kind, b, k = int(I[q + 4]), int(I[q + 5]), int(I[q + 6])
+                if kind == T.TEST_CONJ:
+                    tests.append([(int(x) >> 32, (int(x) >> 1) & 0x7FFFFFFF, int(x) & 1) for x in I[b:b + k]])
+                elif kind in (T.TEST_VAR, T.TEST_NVAR):  # (one test, kept as it is)
+                    tests.append(((b, k, int(kind == T.TEST_NVAR)),))
+                else:
+                    tests.append(None)
+            got.append((int(I[c + 4]), tests))
+        return got
+
+    program = translate(model, per_action=True)
+    plain = lists(translate(model, per_action=True, rule_index=False))
     conj = indexed = 0
-    for row in range(nv, nv * (len(model.actions) + 1)):
-        c = int(I[T.H_CPDS]) + T.CPD_WIDTH * row
-        first, n, ix = int(I[c]), int(I[c + 1]), int(I[c + 4])
-        tests = []
-        for i in range(n):
-            q = first + T.RULE_WIDTH * i
-            rows = []
-            if I[q + 4] == T.TEST_CONJ:
-                conj += 1
-                b = int(I[q + 5])
-                rows = [(int(x) >> 32, (int(x) >> 1) & 0x7FFFFFFF, int(x) & 1) for x in I[b:b + int(I[q + 6])]]
-                assert all(a < action_addr for a, _, _ in rows)  # no action test left
-            tests.append(rows)
+    for (ix, tests), (no_ix, full) in zip(lists(program), plain):
+        assert no_ix == 0 and len(tests) == len(full)
+        conj += sum(isinstance(t, list) for t in full)
+        assert all(a < action_addr for t in full if isinstance(t, list) for a, _, _ in t)  # no action test left
         if not ix:
+            assert tests == full
             continue
         indexed += 1
+        I = program.I
         x, size = int(I[ix]), int(I[ix + 1])
         assert x < ns and size == len(model.state_vars[x].domain) + 1
+        for t, f in zip(tests, full):
+            assert t == ([r for r in f if r[0] != x] if isinstance(f, list) else f)
+        n = len(full)
         for v in range(size):
             got = [int(r) for r in I[ix + int(I[ix + 2 + v]):ix + int(I[ix + 3 + v])]]
-            ruled_out = [i for i, rows in enumerate(tests) if any(a == x and (k == v) == bool(neg) for a, k, neg in rows)]
-            assert got == [i for i in range(n) if i not in ruled_out], (row, v)
+            ruled_out = [i for i, f in enumerate(full) if f and any(a == x and (k == v) == bool(neg) for a, k, neg in f)]
+            assert got == [i for i in range(n) if i not in ruled_out], v
         assert sum(int(I[ix + 3 + v]) - int(I[ix + 2 + v]) for v in range(size)) <= T.INDEX_SHARE * n * size
     assert conj > 100 and indexed > 50, (conj, indexed)

@@ -139,6 +139,7 @@ class _KeyCodec:
             for i in range(len(radix) - 2, -1, -1):
                 mult[i] = mult[i + 1] * radix[i + 1]
             self.mult = mult
+            self.bases = np.array([max(r, 1) for r in radix], dtype=np.int64)
         self.dtype = np.int64 if self.packed else np.dtype((np.void, 8 * max(len(radix), 1)))
 
     def encode(self, rows: np.ndarray) -> np.ndarray:
@@ -154,12 +155,10 @@ class _KeyCodec:
         n_vars = len(self.radix)
         if not self.packed:
             return np.ascontiguousarray(keys).view(np.int64).reshape(-1, n_vars).copy()
-        rows = np.empty((keys.shape[0], n_vars), dtype=np.int64)
-        rest = keys.copy()
-        for j in range(n_vars - 1, -1, -1):
-            r = max(self.radix[j], 1)
-            rows[:, j] = rest % r
-            rest //= r
+        if not n_vars:
+            return np.zeros((keys.shape[0], 0), dtype=np.int64)
+        rows = np.asarray(keys, dtype=np.int64)[:, None] // self.mult  # (two calls whatever the variables)
+        rows %= self.bases
         return rows
 
 

@@ -569,13 +569,15 @@ def _reads_branches(reward: Reward) -> bool:
     return False
 
 
-def translate(model: Model, tables: Tables | None = None, columns: bool = False, per_action: bool = False) -> Program:
+def translate(model: Model, tables: Tables | None = None, columns: bool = False, per_action: bool = False,
+              rule_index: bool = True) -> Program:
     """The tables of ``model`` (raises :class:`Unsupported` where the code generator does).
 
     ``columns``: the jump-free form the batched step runs over many rows at once.
     ``per_action``: also every variable's decision list and the reward under each action, the rules and
     terms an action test rules out dropped (equal lists written once, the expressions shared): the
-    enumeration's tables (:attr:`Program.branch_dep`, :attr:`Program.reward_at`).
+    enumeration's tables (:attr:`Program.branch_dep`, :attr:`Program.reward_at`), each list indexed by a
+    state variable where that narrows its scan (:func:`_rule_index`; ``rule_index=False``: none).
     """
     tables = tables or Tables(model)
     ns, ni = len(model.state_vars), len(model.interm_vars)
@@ -593,7 +595,8 @@ def translate(model: Model, tables: Tables | None = None, columns: bool = False,
 
     conjunctions: dict[int, list[int]] = {}  # condition's expression id -> its test
     action_tests = _ActionTests(model) if per_action else None
-    indexes: dict = {}  # a decision list's variable tests -> its rule index (:func:`_rule_index`)
+    indexes: dict = {}  # a decision list's variable tests -> its rule index (:func:`_rule_index`), variable
+    narrowed: dict = {}  # (condition, indexed variable) -> its conjunction's table without that variable
 
     def write(cpd, t, index, conj: bool = False) -> list[int]:
         """One decision list's rules and outcomes; its header row (``conj``: TEST_CONJ where it applies)."""
@@ -649,7 +652,17 @@ def translate(model: Model, tables: Tables | None = None, columns: bool = False,
             arg = t.size
         elif d.kind is DefaultKind.VALUE:
             arg = t.index_of_value(d.value)
-        return [first, len(cpd.rules), kind, arg, _rule_index(w, tested, indexes) if conj else 0]
+        ix, key = _rule_index(w, tested, indexes) if conj and rule_index else (0, -1)
+        if key >= 0:  # the index decides every test of its variable: the rules' conjunctions drop them
+            for i, tests in enumerate(tested):
+                q = RULE_WIDTH * (first + i)
+                if rules[q + 4] == TEST_CONJ and any(a == key for a, _, _ in tests):
+                    kept = [x for x in tests if x[0] != key]
+                    hit = narrowed.get((rules[q], key))
+                    if hit is None:
+                        hit = narrowed[(rules[q], key)] = w.extra([conj_row(*x) for x in kept])
+                    rules[q + 5], rules[q + 6] = hit, len(kept)
+        return [first, len(cpd.rules), kind, arg, ix]
 
     for cpd, t, index in cpds:  # the model's own lists: rows 0 .. nv - 1
         cpd_rows.append(write(cpd, t, index))
@@ -876,19 +889,21 @@ def conj_row(addr: int, index: int, negated: bool) -> int:
 INDEX_RULES, INDEX_SHARE = 3, 0.6
 
 
-def _rule_index(w: _Writer, tested, memo: dict) -> int:
-    """The extra-section offset (relative; 0: none) of a decision list's index by one state variable.
+def _rule_index(w: _Writer, tested, memo: dict) -> tuple[int, int]:
+    """The extra-section offset (relative; 0: none) of a decision list's index by one state variable, and
+    that variable's address (-1: none).
 
     ``tested``: per rule, the (addr, index, negated) variable tests its condition is the conjunction of
     (empty: it is tested otherwise). For each value v of the variable X chosen, the rules a row with X = v
     can fire (those that do not test X against another value, in their order): first match scans only
-    them and finds the same rule. The table: [X's address, n values (its domain and the undefined
-    value), n + 1 offsets from the table's start, then per value its rules' numbers in the list].
+    them and finds the same rule, and the rules' tests of X hold there (the caller drops them). The
+    table: [X's address, n values (its domain and the undefined value), n + 1 offsets from the table's
+    start, then per value its rules' numbers in the list].
     X is the current-state variable most rules test for a value; lists with the same tests share a table.
     """
     n = len(tested)
     if n < INDEX_RULES:
-        return 0
+        return 0, -1
     key = tuple(tested)
     hit = memo.get(key)
     if hit is not None:
@@ -898,7 +913,7 @@ def _rule_index(w: _Writer, tested, memo: dict) -> int:
         for a, _, neg in tests:
             if a < w.ns and not neg:
                 count[a] = count.get(a, 0) + 1
-    got = 0
+    got = (0, -1)
     if count:
         a = max(sorted(count), key=count.get)
         size = w.tables.state[a].size + 1
@@ -915,7 +930,7 @@ def _rule_index(w: _Writer, tested, memo: dict) -> int:
             ptr = [2 + size + 1]
             for x in per_value:
                 ptr.append(ptr[-1] + len(x))
-            got = w.index_table([a, size] + ptr + [i for x in per_value for i in x])
+            got = w.index_table([a, size] + ptr + [i for x in per_value for i in x]), a
     memo[key] = got
     return got
 
