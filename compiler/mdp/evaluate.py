@@ -87,10 +87,15 @@ class Tables:
                 for x in v.domain:
                     if v.type is VarType.ENUM or not is_numeric(x):
                         self.symbol(x)
-        for e in _model_exprs(model):
-            for node in walk(e):
-                if isinstance(node, Const) and node.value is not UNDEF and not is_numeric(node.value):
-                    self.symbol(node.value)
+        for e in _model_exprs(model):  # (walk's order, without its generator: a model has thousands of nodes)
+            stack = [e]
+            while stack:
+                node = stack.pop()
+                if isinstance(node, Const):
+                    if node.value is not UNDEF and not is_numeric(node.value):
+                        self.symbol(node.value)
+                else:
+                    stack.extend(reversed(node.children()))
         self.state = tuple(self._table(v) for v in model.state_vars)
         self.interm = tuple(self._table(v) for v in model.interm_vars)
         self.action = tuple(self._table(v) for v in model.action_vars)

@@ -803,6 +803,7 @@ class _ActionTests:
             for i, k in enumerate(action.assignment):
                 self.by_value[i][k] = self.by_value[i].get(k, 0) | (1 << a)
         self.memo: dict[int, tuple[Expr, int]] = {}
+        self.literals: dict[int, tuple[Expr, int | None]] = {}
 
     def mask(self, cond: Expr) -> int:
         hit = self.memo.get(id(cond))
@@ -826,6 +827,14 @@ class _ActionTests:
 
     def literal(self, cond: Expr) -> int | None:
         """The exact mask of a test of one action variable (``a``, ``a == v``, their negations), else None."""
+        hit = self.literals.get(id(cond))
+        if hit is not None and hit[0] is cond:
+            return hit[1]
+        got = self._literal(cond)
+        self.literals[id(cond)] = (cond, got)
+        return got
+
+    def _literal(self, cond: Expr) -> int | None:
         if isinstance(cond, Not):
             got = self.literal(cond.arg)
             return None if got is None else self.all & ~got
@@ -942,12 +951,16 @@ def _action_ref(e: Expr) -> bool:
 def _branch_depths(rule, ni: int) -> frozenset:
     """The depths (intermediates first, then next-state variables) of the branch values a rule reads."""
     got = set()
-    for e in [rule.condition] + [x for o in rule.dist.outcomes for x in (o.prob, o.value)]:
-        for ref in refs(e):
-            if ref.layer is Layer.INTERM:
-                got.add(ref.index)
-            elif ref.layer is Layer.NEXT:
-                got.add(ni + ref.index)
+    stack = [rule.condition] + [x for o in rule.dist.outcomes for x in (o.prob, o.value)]
+    while stack:  # (refs' nodes without its generators: translate reads every rule of the model)
+        node = stack.pop()
+        if isinstance(node, Ref):
+            if node.layer is Layer.INTERM:
+                got.add(node.index)
+            elif node.layer is Layer.NEXT:
+                got.add(ni + node.index)
+        elif not isinstance(node, Const):
+            stack.extend(node.children())
     return frozenset(got)
 
 
