@@ -348,7 +348,8 @@ class Kernel:
         aptr = np.zeros(A + 1, np.int64)
         np.cumsum(np.bincount(acts, minlength=A), out=aptr[1:])
         P = rows.size
-        cap = max(4096, 4 * P)
+        ratio = self.__dict__.get("_level_ratio", 4.0)  # the most branches a pair had in a level so far
+        cap = max(4096, int(P * ratio * 1.125) + 64)
         keys, src, p = np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap)
         rsum, counts, hits = np.zeros(P), np.zeros(P, np.int64), np.zeros((A, nv), np.int64)
         a0 = p0 = nb = 0
@@ -364,6 +365,8 @@ class Kernel:
                 stop = (int(a0), status == drivers.TOO_MANY, int(rows[p0]))
                 nb = int(counts[:aptr[a0]].sum())  # (the actions before it are whole)
             break
+        if P and stop is None:
+            self._level_ratio = max(ratio, nb / P)
         if self.n_interm:
             hits = np.concatenate([hits[:, self.n_interm:], hits[:, :self.n_interm]], axis=1)
         return Level(aptr, rows, keys[:nb], p[:nb], rsum, counts, hits, stop)
