@@ -63,6 +63,7 @@ class LazyDdcModel:
         self._info: dict[int, tuple] = {}
         self._rows: dict[tuple[int, int], object] = {}   # (s, a) -> _Row, or None when not enumerable
         self._lik: dict[tuple[int, int, int], float] = {}
+        self._parts: dict = {}   # (s, variables) -> s without them (see _part)
         self._roots = None
         self.max_value = self._max_value(program.static_max_value)
 
@@ -155,7 +156,7 @@ class LazyDdcModel:
     def sample(self, s: int, a: int, rng: np.random.Generator) -> int:
         row = self._row(s, a)
         if row is not None:
-            return row.draw(rng)
+            return row.draw(rng) if type(row) is _Row else self.state_id(row.draw(rng))
         return self._sampled_step(s, a, rng)[0]
 
     def step(self, s: int, a: int, rng: np.random.Generator) -> tuple[int, float]:
@@ -165,7 +166,9 @@ class LazyDdcModel:
     def likelihood(self, s: int, a: int, s2: int) -> float:
         row = self._row(s, a)
         if row is not None:
-            return row.probs.get(s2, 0.0)
+            if type(row) is _Row:
+                return row.probs.get(s2, 0.0)
+            return row.likelihood(s2, self._part)
         key = (s, a, s2)
         got = self._lik.get(key)
         if got is None:
@@ -188,12 +191,12 @@ class LazyDdcModel:
     def row_probs(self, s: int, a: int) -> dict | None:
         """Successor id -> p(s'|s,a) where the pair's successors are enumerable, else None."""
         row = self._row(s, a)
-        return None if row is None else row.probs
+        return row.probs if type(row) is _Row else None
 
     def successors(self, s: int, a: int) -> list[tuple[int, float]] | None:
         """The enumerated successor distribution of (s, a), or None where it is not finite."""
         row = self._row(s, a)
-        return None if row is None else list(row.probs.items())
+        return list(row.probs.items()) if type(row) is _Row else None
 
     def reward_bounds(self) -> tuple[float | None, float | None]:
         """The largest reward value the reward clauses can pay (None where a value is computed)."""
@@ -237,22 +240,38 @@ class LazyDdcModel:
             world = World(self.spec, state, action, chooser, shared=shared, defer=True)
             world.all_next()
             reward = world.reward()      # what it reads is drawn, the rest expanded below
-            return world.expand(), reward
+            return world.expand(), world.continuous(), reward
 
         try:
             worlds = enumerate_worlds(run, self.max_branches)
         except NotEnumerable:
             self._rows[key] = None
             return None
+        reward = sum(p * r for p, (_o, _c, r) in worlds)
+        if any(cont for _p, (_o, cont, _r) in worlds):
+            row = self._rows[key] = _HybridRow(
+                [(p * q, nxt, cont) for p, (outcomes, cont, _r) in worlds for q, nxt in outcomes], reward)
+            return row
         probs: dict[int, float] = {}
-        reward = 0.0
-        for p, (outcomes, r) in worlds:
+        for p, (outcomes, _c, _r) in worlds:
             for q, nxt in outcomes:
                 s2 = self.state_id(nxt)
                 probs[s2] = probs.get(s2, 0.0) + p * q
-            reward += p * r
         row = self._rows[key] = _Row(probs, reward)
         return row
+
+    def _part(self, s2: int, names: tuple):
+        """State ``s2`` without the variables ``names``: (its key, their values), or None where one is undefined."""
+        key = (s2, names)
+        got = self._parts.get(key)
+        if got is None:
+            state = self._states[s2]
+            if all(v in state for v in names):
+                got = (freeze({v: x for v, x in state.items() if v not in names}), tuple(state[v] for v in names))
+            else:
+                got = False
+            self._parts[key] = got
+        return got
 
     def _sampled_step(self, s: int, a: int, rng) -> tuple[int, float]:
         world = World(self.spec, self._states[s], self._actions[a], Sampler(rng))
@@ -296,6 +315,52 @@ class _Row:
     def draw(self, rng) -> int:
         k = int(np.searchsorted(self._cdf, rng.random() * self._cdf[-1], side="right"))
         return self._ids[min(k, len(self._ids) - 1)]
+
+
+class _HybridRow:
+    """A (state, action) pair whose finite choices enumerate and whose continuous values no rule of the
+    step reads: each branch is a probability, the finite part of the successor and one distribution per
+    continuous variable, independent of each other. p(s'|s,a) is then the sum over the branches whose
+    finite part is s''s of the branch's probability times the densities of s''s continuous values -- the
+    number the evaluation with ``given`` computes, without evaluating the step again."""
+
+    __slots__ = ("branches", "reward", "_cdf", "_groups")
+
+    def __init__(self, branches: list, reward: float):
+        self.branches = branches      # (probability, finite assignment, ((variable, distribution), ...))
+        self.reward = reward
+        self._cdf = np.cumsum([p for p, _a, _c in branches])
+        groups: dict = {}   # continuous variables -> finite part's key -> [(probability, distributions)]
+        for p, assignment, cont in branches:
+            names = tuple(v for v, _d in cont)
+            table = groups.setdefault(names, {})
+            table.setdefault(freeze(assignment), []).append((p, tuple(d for _v, d in cont)))
+        self._groups = tuple(groups.items())
+
+    def draw(self, rng) -> dict:
+        """A successor's assignment: a branch by its probability, then its continuous values."""
+        k = int(np.searchsorted(self._cdf, rng.random() * self._cdf[-1], side="right"))
+        p, assignment, cont = self.branches[min(k, len(self.branches) - 1)]
+        out = dict(assignment)
+        for var, dist in cont:
+            out[var] = dist.sample(rng)
+        return out
+
+    def likelihood(self, s2: int, part) -> float:
+        total = 0.0
+        for names, table in self._groups:
+            got = part(s2, names)
+            if not got:
+                continue
+            entries = table.get(got[0])
+            if entries is None:
+                continue
+            values = got[1]
+            for p, dists in entries:
+                for dist, x in zip(dists, values):
+                    p *= dist.density(x)
+                total += p
+        return total
 
 
 class _NoChoice:

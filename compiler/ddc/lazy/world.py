@@ -270,24 +270,37 @@ class World:
         return {v: x for v, x in self.next.items() if x is not ABSENT and x is not _DEFERRED}
 
     def _first(self, var, dist) -> None:
-        """``var``'s first match gives ``dist``: its value, or (``defer``) a choice left for later."""
-        if self.defer and dist.finite and len(dist.pairs) > 1:
+        """``var``'s first match gives ``dist``: its value, or (``defer``) a choice left for later.
+
+        A continuous choice is deferred too: a step whose continuous values no
+        rule of it reads factorises into its finite branches times one density
+        per such variable (:meth:`continuous`); one that reads it draws it then,
+        which a :class:`Replay` refuses (NotEnumerable), as before.
+        """
+        if self.defer and (not dist.finite or len(dist.pairs) > 1):
             self.next[var] = _DEFERRED
             self.deferred[var] = dist
         else:
             self.next[var] = self._draw(var, dist, interm=False)
 
     def expand(self) -> list:
-        """The successors of this world: (probability, assignment) over the choices no one read.
+        """The successors of this world: (probability, assignment) over the finite choices no one read.
 
         Each such variable's value was left undrawn (nothing in the step depends
-        on it), so they combine independently, with no evaluation again.
+        on it), so they combine independently, with no evaluation again. The
+        continuous ones no one read are left out (see :meth:`continuous`).
         """
         base = {v: x for v, x in self.next.items() if x is not ABSENT and x is not _DEFERRED}
         out = [(1.0, base)]
         for var, dist in self.deferred.items():
-            out = [(p * q, {**a, var: v}) for p, a in out for q, v in dist.pairs]
+            if dist.finite:
+                out = [(p * q, {**a, var: v}) for p, a in out for q, v in dist.pairs]
         return out
+
+    def continuous(self) -> tuple:
+        """``(variable, distribution)`` of the continuous choices no one read, in the standard order."""
+        return tuple(sorted(((v, d) for v, d in self.deferred.items() if not d.finite),
+                            key=lambda vd: sort_key(vd[0])))
 
     # --- what a body reads --------------------------------------------------------
 
