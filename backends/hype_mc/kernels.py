@@ -634,6 +634,11 @@ class LazyKernel:
 
         return sample, None
 
+    def drawn(self, s, a) -> bool:
+        """Whether (s, a)'s successor was drawn where the model could not enumerate it (a continuous
+        value, or more branches than it enumerates): a state no other sample is likely to meet again."""
+        return self.model.row_probs(int(s), int(a)) is None
+
     def _lookup(self, s: int, a: int):
         """p(. | s, a) as a function of a successor id: a dictionary's ``get`` where the model
         enumerated the pair's successors, else the model's own likelihood."""

@@ -84,7 +84,7 @@ from dataclasses import dataclass, fields
 from ...errors import UsageError
 from ...options import option
 
-STORING = ("max", "return", "bellman")
+STORING = ("auto", "max", "return", "bellman")
 EXEC_ACTION = ("best", "most")
 MODES = ("auto", "flat", "factored")
 UNSEEN = ("renormalise", "explore", "optimistic")
@@ -105,7 +105,7 @@ class HypeParams:
     previous_episodes: int = 100
     decay: float = 0.015
     first_step_ratio: float = 1.0
-    storing: str = "max"
+    storing: str = "auto"
     exec_action: str = "most"
     seed: int | None = None
     deadline: float | None = None

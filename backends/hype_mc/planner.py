@@ -92,6 +92,8 @@ def value_bounds(kernel, depth: int, discount: float, max_value: float | None) -
     return out
 
 
+SWEEPS = (25, 50, 100, 200, 400, 800)   # ``auto``: the episode counts after which stored values are backed up again
+ROOT_FLOOR = 0.5   # ``auto`` on the lazy path: each root action keeps at least this share of the root ring (see _root_floor)
 COMPILE_PAYS_STEPS = 25_000
 EPISODES_PER_CALL = 1024  # episodes per call of the compiled loop (its uniforms: 1024 (1 + 3 D) doubles)
 
@@ -117,6 +119,14 @@ def use_compiled(kernel, params: HypeParams) -> bool:
         return True
     # ... or when this one decision is long enough to pay for loading it
     return params.episodes * params.first_step_ratio * params.depth >= COMPILE_PAYS_STEPS and compiled.warm()
+
+
+def effective_storing(kernel, params: HypeParams) -> str:
+    """The backup a decision uses: ``auto`` is ``max`` on a finite kernel (flat or factored: every
+    state can be met again), per step on the lazy one (see ``storing`` in :mod:`.params`)."""
+    if params.storing == "auto" and kernel.kind != "lazy":
+        return "max"
+    return params.storing
 
 
 class HypePlanner:
@@ -243,7 +253,10 @@ class HypePlanner:
         for d in range(2, D + 1):
             views[d] = store.weights.view(d)
         counts = store.count
-        storing = params.storing
+        storing = effective_storing(kernel, params)
+        drawn = kernel.drawn if storing == "auto" else None
+        sweeps = set(SWEEPS) if drawn is not None else ()
+        floor = ROOT_FLOOR if drawn is not None else 0
         select_filled = params.unseen in ("optimistic", "explore")
         backup_filled = params.unseen == "optimistic"
         single_root = len(roots) == 1
@@ -291,30 +304,86 @@ class HypePlanner:
                         greedy_counts[a_best] = greedy_counts.get(a_best, 0) + 1
                     j = min(int(draw() * n_a), n_a - 1) if draw() < eps else best
                     qbest = max(qbl)
+                if d == D and floor and single_root:
+                    j = self._root_floor(info, j, floor)
                 a = info.action_list[j]
                 s_next = sample_next(s, a)
-                steps.append((d, s, a, info.reward_list[j], qbest))
+                steps.append((d, s, a, info.reward_list[j], qbest, drawn is not None and drawn(s, a)))
                 nexts.append(s_next)
                 s = s_next
                 d -= 1
             # back up from the end of the episode and store its samples
             v = end_value
             out = []
-            for (d_t, s_t, a_t, r_t, qbest), s_n in zip(reversed(steps), reversed(nexts)):
-                out.append((d_t, s_t, a_t, s_n, v))
+            for i in range(len(steps) - 1, -1, -1):
+                d_t, s_t, a_t, r_t, qbest, _ = steps[i]
+                out.append((d_t, s_t, a_t, nexts[i], v))
                 ret = r_t + gamma * v
                 if qbest is None or storing == "return":
                     v = ret
-                elif storing == "max":
+                elif storing == "max" or (storing == "auto" and not (i and steps[i - 1][5])):
                     v = max(qbest, ret)
-                else:  # "bellman": the estimate itself, the sampled return only without one
+                else:  # "bellman" (or "auto" at a state a continuous draw made): the estimate itself
                     v = qbest
             store.add_episode(out)
             done += 1
+            if drawn is not None and done in sweeps:
+                self._sweep(bounds, params, drawn)
+                views = [None] * 2 + [store.weights.view(d) for d in range(2, D + 1)]
             if deadline is not None and time.perf_counter() - t0 >= deadline:
                 hit = done < n_episodes
                 break
+        if drawn is not None and done not in sweeps:
+            self._sweep(bounds, params, drawn)
         return done, hit
+
+    def _root_floor(self, info, j: int, floor: float) -> int:
+        """The root action to try: the one with the fewest samples in the root's ring when it has fewer
+        than ``floor`` times the ring's share of an action, else ``j``."""
+        lv = self.store.level(self.store.depth)
+        need = floor * lv.capacity / len(info.action_list)
+        counts = np.bincount(lv.act[: lv.size], minlength=self.kernel.n_actions)
+        acts = info.actions
+        k = int(np.argmin(counts[acts]))
+        return k if counts[acts[k]] < need else j
+
+    def _sweep(self, bounds, params: HypeParams, drawn) -> None:
+        """Back up again, bottom-up, the stored values of the states a continuous draw made (``auto``).
+
+        Each such value was the state's best estimate when its episode stored
+        it, on the samples of the level below *then*: early ones rest on
+        returns of the first, exploring episodes, later ones on those, so the
+        values lag, low, more with every level (measured on coke_pose.pl at 8
+        steps: 23 below the twin's at the root's level). A sweep recomputes
+        them from the samples stored now (V_i = the best supported estimate at
+        s'_i, exact one step from the end), as the reuse between decisions
+        does (:meth:`_shift`).
+        """
+        store, kernel, gamma = self.store, self.kernel, params.discount
+        backup_filled = params.unseen == "optimistic"
+        for d in range(2, store.depth + 1):
+            lv = store.level(d)
+            m = lv.size
+            if not m:
+                continue
+            below = store.level(d - 1) if d - 1 >= 2 else None
+            values = lv.value[:m].copy()
+            src, act, dst = lv.src, lv.act, lv.dst
+            for i in range(m):
+                if not drawn(src[i], act[i]):
+                    continue
+                info = kernel.info(dst[i])
+                if info.terminal:
+                    values[i] = info.terminal_reward
+                    continue
+                q_r, q_f, sup = q_values(kernel, below, dst[i], info, gamma, bounds[d - 2])
+                q = q_f if backup_filled else q_r
+                if sup is None:
+                    values[i] = q.max()
+                elif sup.any():
+                    values[i] = q[sup].max()
+            lv.set_values(values)
+            lv.refresh()
 
     def _episodes_compiled(self, rng, roots, root_probs, params: HypeParams, bounds, n_episodes: int,
                            greedy_counts: dict, t0: float) -> tuple[int, bool]:
@@ -347,7 +416,7 @@ class HypePlanner:
                 m, m1, n_episodes, roots_a, cum, D, float(params.discount), bounds, float(params.eps_start),
                 float(params.eps_end),
                 params.unseen in ("optimistic", "explore"), params.unseen == "optimistic",
-                compiled.STORING_CODES[params.storing], len(roots) == 1, greedy, order,
+                compiled.STORING_CODES[effective_storing(self.kernel, params)], len(roots) == 1, greedy, order,
                 *tables, U, upos,
                 store.src, store.dst, store.act, store.value, store.episode, store.g, store.count, store.capacity,
                 store.log_keep, e0, q, G, GV, C, table, store.episodes)
