@@ -11,8 +11,11 @@ coke_pose_grid.pl is the same mission on 0.25 m cells. Three checks:
 * VI's decisions are the mission's: drive from the bed (Lynda is out of call
   range), ask Lynda from the corridor, grasp by the table (asking costs by
   the metre);
-* HYPE on the continuous domain (the lazy path) agrees with VI on the twin at
-  three steps to go within its sampling error (test_hype_on_the_lazy_path_agrees_with_the_twin).
+* HYPE on the continuous domain (the lazy path) agrees with VI on the twin
+  within its sampling error at three, four and eight steps to go
+  (test_hype_on_the_lazy_path_agrees_with_the_twin*), under its default
+  ``storing=auto`` (bellman backups swept again at states a continuous draw
+  made; see backends/hype_mc/params.py).
 """
 
 from __future__ import annotations
@@ -160,8 +163,7 @@ def test_hype_on_the_lazy_path_agrees_with_the_twin():
     hand it over (stop pays 100 at the third step) -- a navigation step's
     Gaussian error decides whether the robot ends within reach. Each of
     HYPE's root estimates lies within four of its standard errors of the
-    twin's Q (plus the twin's discretisation error, < 0.1). (Deeper horizons
-    do not agree yet: see the report of issue 13.)
+    twin's Q (plus the twin's discretisation error, < 0.1).
     """
     from symbio.backends import SolveSettings, get_backend
     from symbio.compiler import compile_for_sampling
@@ -179,3 +181,93 @@ def test_hype_on_the_lazy_path_agrees_with_the_twin():
     for a, q in want.items():
         se = decision.extra["stderr"][a]
         assert abs(decision.q[a] - q) <= 4 * se + 0.1, (a, decision.q[a], q, se)
+
+
+def hype_on_the_pose(name: str, horizon: int, seed: int):
+    """HYPE's decision on coke_pose.pl (the lazy path, its defaults but 200 episodes) at ``name``."""
+    from symbio.backends import SolveSettings, get_backend
+    from symbio.compiler import compile_for_sampling
+
+    lazy = compile_for_sampling(os.path.join(DDC, "coke_pose.pl"), None, DdcOptions(observations=scenario(name)),
+                                "lazy").model
+    decision = get_backend("hype").solve(Problem(lazy), SolveSettings(horizon=horizon, discount=DISCOUNT, seed=seed,
+                                                                      options=(("episodes", 200),)))
+    assert decision.extra["mode"] == "lazy"
+    assert decision.extra["parameters"]["storing"] == "auto"
+    return decision
+
+
+def twin_root_q(name: str, horizon: int) -> dict[str, float]:
+    compiled = compile_file(os.path.join(DDC, "coke_pose_grid.pl"), None, DdcOptions(observations=scenario(name)))
+    twin = finite_horizon(Problem(compiled.model).flat, horizon, DISCOUNT)
+    return {compiled.model.action_label(a): float(q) for a, q in enumerate(twin.q_root) if q > float("-inf")}
+
+
+SEEDS = range(1, 7)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name,horizon,best", [("back", 4, "navigate(bed)"), ("corridor", 8, "ask_help")])
+def test_hype_on_the_lazy_path_agrees_with_the_twin_deeper(name, horizon, best):
+    """Four steps from `back` (carrying the coke at 2.625 m: drive to the bed, or wait a step first) and
+    eight from `corridor` (ask Lynda 5.4 m away, or drive to the table: Q 39.7 against 33.3).
+
+    Per decision of six seeds: every root estimate lies within four of its
+    standard errors of the twin's Q plus the twin's discretisation error
+    (0.1) -- the standard error includes the stored values' own (see
+    backends/hype_mc/estimator.py); HYPE takes the twin's action in all but
+    at most one seed (a sampled decision: measured on 12 seeds, 12/12 at
+    `back`, 11/12 at `corridor`, 45/48 over the four scenarios at 8 steps).
+    Over the seeds, each Q's mean lies within four standard errors of that
+    mean (plus 0.1) of the twin's, so a bias the per-decision spread would
+    hide shows (measured on 12 seeds: within 1.5). 2-7 s a decision.
+    """
+    want = twin_root_q(name, horizon)
+    assert max(want, key=want.get) == best
+    runs = [hype_on_the_pose(name, horizon, seed) for seed in SEEDS]
+    assert sum(d.action == best for d in runs) >= len(runs) - 1, [(d.action, d.q) for d in runs]
+    for d in runs:
+        assert d.q.keys() == want.keys()
+        for a, q in want.items():
+            se = d.extra["stderr"][a]
+            assert abs(d.q[a] - q) <= 4 * se + 0.1, (d.extra["seed"], a, d.q[a], q, se)
+    for a, q in want.items():
+        est = np.array([d.q[a] for d in runs])
+        sem = est.std(ddof=1) / np.sqrt(len(est))
+        assert abs(est.mean() - q) <= 4 * sem + 0.1, (a, est.mean(), q, sem)
+
+
+def test_a_continuous_step_is_one_row_whose_likelihood_is_the_evaluated_one():
+    """The lazy model keeps a coke_pose step (Gaussian pose, finite coke) as finite branches times a
+    density: its p(s'|s,a) equals the step evaluated again with s' given (the general path), and its
+    samples are drawn from it; no such pair enumerates as finite successors."""
+    from symbio.compiler import compile_for_sampling
+
+    def lazy():
+        return compile_for_sampling(os.path.join(DDC, "coke_pose.pl"), None,
+                                    DdcOptions(observations=scenario("corridor")), "lazy").model
+
+    model, general = lazy(), lazy()
+    rng = np.random.default_rng(0)
+    (root, _p), = model.roots()
+    pairs, s = [], root
+    while len(pairs) < 25:
+        terminal, _r, acts, _rewards = model.info(s)
+        if terminal:
+            s = root
+            continue
+        a = acts[int(rng.integers(len(acts)))]
+        s2 = model.sample(s, a, rng)
+        assert model.row_probs(s, a) is None and model.successors(s, a) is None
+        pairs.append((s, a, s2))
+        s = s2
+    for name in ("_states", "_keys", "_actions", "_action_ids"):   # the same ids in both
+        setattr(general, name, getattr(model, name))
+    positive = 0
+    for s, a, _ in pairs:
+        for _s, _a, s2 in pairs:
+            general._rows[(s, a)] = None      # evaluate the step with s2 given
+            want = general.likelihood(s, a, s2)
+            assert model.likelihood(s, a, s2) == pytest.approx(want, rel=1e-12, abs=0.0)
+            positive += want > 0
+    assert positive > len(pairs)    # not all zero: the pairs share successors' finite parts

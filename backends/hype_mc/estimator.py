@@ -22,7 +22,13 @@ of renormalising it away, which the planner may use to choose actions.
 The standard error reported for a root estimate is the usual delta-method
 one for a self-normalised estimate, ``gamma * sqrt(sum_i wn_i^2 (V_i - mu)^2)``
 with ``wn`` the normalised weights; its effective sample size is
-``1 / sum_i wn_i^2``.
+``1 / sum_i wn_i^2``. Where the stored values are estimates themselves
+(``storing=auto`` on the lazy path: the planner's sweeps give each one the
+standard error of the estimate it is), their errors add
+``(sum_i wn_i err_i)^2`` to the variance: taken as fully correlated, since
+the values of nearby states rest on the same samples below (on coke_pose.pl
+the samples of a rarely taken root action share one estimate, and the
+delta-method term alone was ~0 there while the estimate was 5-11 off).
 """
 
 from __future__ import annotations
@@ -135,6 +141,8 @@ def root_estimate(kernel, level: Level | None, s, info: StateInfo, gamma: float,
     V = level.value[:m]
     mu = wn @ V
     var = np.einsum("ij,ij->i", wn * wn, (V[None, :] - mu[:, None]) ** 2)
+    if level.store.propagated:  # the stored values' own errors, taken as fully correlated (their weighted mean)
+        var = var + (wn @ level.err[:m]) ** 2
     sumsq = np.einsum("ij,ij->i", wn, wn)
     with np.errstate(divide="ignore"):
         ess = np.where(has, 1.0 / np.where(has, sumsq, 1.0), 0.0)

@@ -374,22 +374,24 @@ class _StackedWeights:
     def view(self, d: int) -> "_StackedView":
         return self.levels[d]
 
-    def refresh(self, ds, dst, u, uv, valid):
+    def refresh(self, ds, dst, u, uv, valid, g=None):
         for t, d in enumerate(ds):
             m = int(valid[t].sum())
-            self.levels[d].set(dst[t, :m], u[t, :m], uv[t, :m])
+            self.levels[d].set(dst[t, :m], u[t, :m], uv[t, :m], None if g is None else g[t, :m])
 
 
 class _StackedView:
-    __slots__ = ("dst", "u", "uv", "first")
+    __slots__ = ("dst", "u", "uv", "first", "g_mean")
 
     def __init__(self):
         self.dst = self.u = self.uv = self.first = None
+        self.g_mean = 1.0
 
-    def set(self, dst: np.ndarray, u: np.ndarray, uv: np.ndarray):
+    def set(self, dst: np.ndarray, u: np.ndarray, uv: np.ndarray, g: np.ndarray | None = None):
         self.dst, self.u, self.uv = dst.copy(), u.copy(), uv.copy()
         self.first = np.zeros(dst.shape[0])  # 1.0 at the first sample of each distinct next state
         self.first[first_of_each(dst)] = 1.0
+        self.g_mean = float(g.mean()) if g is not None and g.size else 1.0
 
 
 def first_of_each(rows: np.ndarray) -> np.ndarray:
@@ -677,8 +679,18 @@ class LazyKernel:
         return _StackedWeights(levels)
 
     def weighted_sums(self, s, info: StateInfo, weights: "_StackedView"):
+        """As the factored kernel's, but the coverage of a pair whose successor is drawn (a density, not
+        a mass on the stored states) is the importance-sampling estimate of the successor mass near the
+        stored samples, ``sum_i p(s'_i|s,a) g_i / sum_j p(s'_i|s_j,a_j)`` over the mean age factor (1 where
+        the samples cover p(.|s,a), less where none is near): the density summed over the stored states
+        is no probability."""
         L = self.likelihood_matrix(s, weights.dst, info.actions)
-        return L @ weights.u, L @ weights.uv, L @ weights.first, None
+        den = L @ weights.u
+        cov = L @ weights.first
+        drawn = [self.drawn(s, a) for a in info.action_list]
+        if any(drawn):
+            cov = np.where(drawn, den / weights.g_mean, cov)
+        return den, L @ weights.uv, cov, None
 
     def is_terminal(self, states) -> np.ndarray:
         return np.array([self.info(int(s)).terminal for s in np.ravel(states)], dtype=bool)

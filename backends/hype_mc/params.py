@@ -15,7 +15,7 @@ here                          HYPE (``setparam`` argument)    default
 ``previous_episodes``         Limit_previous_episodes         100
 ``decay``                     Decay                           0.015
 ``first_step_ratio``          Ratio                           1.0
-``storing``                   Storing (``max``)               ``max``
+``storing``                   Storing (``max``)               ``auto``
 ``exec_action``               ExecAction                      ``most``
 ``seed``                      (none: HYPE is not seeded)      None
 ``unseen``                    (symbio)                        ``explore``
@@ -60,6 +60,39 @@ in only 7-16 of 20 seeds, and none fixes all five goal-reaching starts
 (CrossingTraffic, Navigation) where the defaults fall short: there the
 lever is the number of episodes (1,000 agree 20/20), so none of them is the
 default.
+
+``storing="auto"`` (the default) is ``max`` wherever a state can be met
+again, bellman where it cannot. On every finite kernel (flat, factored) it
+*is* ``max``, bit for bit. On the lazy path it is ``max`` at states drawn
+from an enumerated (finite) successor distribution, and at states a
+continuous draw made (the pair's successors are not enumerable: on a
+domain like coke_pose.pl every state) the bellman backup, with three
+additions, each measured on coke_pose.pl against VI on its discretised
+twin (4 and 8 steps, 8-12 seeds of 200 episodes, ``tests/test_coke_pose.py``):
+
+* there ``max`` keeps the upper tail of noisy returns -- no two samples
+  share a state, so nothing averages it -- and the stored values run 1.4-4
+  above the twin's at every level; bellman alone runs low instead (-1 at
+  3 steps to go, -23 at the root's level at 8): each value was the best
+  estimate when its episode stored it, resting on the first, exploring
+  episodes' returns. So the stored values of such states are backed up
+  again bottom-up (a *sweep*) after 25, 50, 100, 200, ... episodes and at
+  the end (the levels then within 1.6 of the twin's), and ``most`` counts
+  the root's greedy choices since the last sweep;
+* each root action keeps at least half its share of the root's ring
+  (``ROOT_FLOOR``): no sample of one action helps another's estimate there,
+  and at HYPE's 5-25 % exploration a rarely taken action had 1-3 samples
+  (its estimate 5-11 off);
+* the sweeps give each value the standard error of the estimate it is, and
+  the root's standard errors add them (:mod:`.estimator`), so they cover
+  the error of the values below; the coverage that ``unseen="explore"``
+  reads is, for a drawn successor, the importance-sampling estimate of the
+  successor mass near the stored samples (:class:`.kernels.LazyKernel`).
+
+Against the twin the seed means of every Q then lie within 1.7 of their
+standard errors, each decision's estimates within 4 of its own. ``max``
+stays the finite kernels' backup: ``bellman`` and ``return`` lose there
+(below). With ``storing`` given explicitly, none of the three additions apply.
 
 ``unseen`` decides how the mass of p(.|s,a) that falls on no stored next
 state is valued: ``renormalise`` (HYPE: it is renormalised away),
@@ -183,7 +216,8 @@ class HypeOptions:
     first_step_ratio: float | None = option(
         None, "episodes of a session's first decision, as a multiple of --episodes (1.0)", minimum=0,
         exclusive_minimum=True)
-    storing: str | None = option(None, "how episode values are backed up (HYPE: max)", choices=STORING)
+    storing: str | None = option(None, "how episode values are backed up (auto: HYPE's max where a state can"
+                                 " be met again, else bellman)", choices=STORING)
     exec_action: str | None = option(None, "the best root action, or the one most often best (most)",
                                      choices=EXEC_ACTION)
     unseen: str | None = option(None, "how successor mass no sample reached is valued (explore)", choices=UNSEEN)

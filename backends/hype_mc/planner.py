@@ -23,8 +23,12 @@ After the episode the values are backed up from its end and stored
 (:mod:`.store`): with ``storing="max"`` (HYPE's) ``V_t = max(Qbest_t, r_t +
 gamma V_{t+1})`` where Qbest_t is the best *supported* estimate seen at step
 t (an unsupported action's bound is not an estimate); with
-``storing="return"`` the plain return ``r_t + gamma V_{t+1}``. r_t is the
-expected reward R(s_t, a_t).
+``storing="return"`` the plain return ``r_t + gamma V_{t+1}``; with
+``"bellman"`` the estimate Qbest_t alone; with ``"auto"`` (the default)
+``max`` wherever a state can be met again and, on the lazy path at states a
+continuous draw made, ``bellman`` swept again bottom-up from time to time
+(:meth:`HypePlanner._sweep`; why, with the figures: :mod:`.params`). r_t is
+the expected reward R(s_t, a_t).
 
 Beyond HYPE: the store survives between calls. When the next root is a
 state the previous call sampled as a successor of its root, the samples
@@ -92,8 +96,14 @@ def value_bounds(kernel, depth: int, discount: float, max_value: float | None) -
     return out
 
 
-SWEEPS = (25, 50, 100, 200, 400, 800)   # ``auto``: the episode counts after which stored values are backed up again
-ROOT_FLOOR = 0.5   # ``auto`` on the lazy path: each root action keeps at least this share of the root ring (see _root_floor)
+SWEEP_FIRST = 25   # ``auto``, lazy path: a sweep after 25, 50, 100, 200, ... episodes, and at the end
+ROOT_FLOOR = 0.5   # ``auto``, lazy path: each root action keeps at least half its share of the root ring
+
+
+def sweeps_after(done: int) -> bool:
+    """Whether ``auto`` sweeps after ``done`` episodes (SWEEP_FIRST times a power of two)."""
+    k, r = divmod(done, SWEEP_FIRST)
+    return r == 0 and k > 0 and k & (k - 1) == 0
 COMPILE_PAYS_STEPS = 25_000
 EPISODES_PER_CALL = 1024  # episodes per call of the compiled loop (its uniforms: 1024 (1 + 3 D) doubles)
 
@@ -255,7 +265,6 @@ class HypePlanner:
         counts = store.count
         storing = effective_storing(kernel, params)
         drawn = kernel.drawn if storing == "auto" else None
-        sweeps = set(SWEEPS) if drawn is not None else ()
         floor = ROOT_FLOOR if drawn is not None else 0
         select_filled = params.unseen in ("optimistic", "explore")
         backup_filled = params.unseen == "optimistic"
@@ -327,13 +336,15 @@ class HypePlanner:
                     v = qbest
             store.add_episode(out)
             done += 1
-            if drawn is not None and done in sweeps:
+            if drawn is not None and sweeps_after(done):
                 self._sweep(bounds, params, drawn)
                 views = [None] * 2 + [store.weights.view(d) for d in range(2, D + 1)]
+                if done < n_episodes:   # ``most``: the root's greedy choices on the values before it are stale
+                    greedy_counts.clear()
             if deadline is not None and time.perf_counter() - t0 >= deadline:
                 hit = done < n_episodes
                 break
-        if drawn is not None and done not in sweeps:
+        if drawn is not None and not sweeps_after(done) and not hit:   # (past a deadline: the values as they are)
             self._sweep(bounds, params, drawn)
         return done, hit
 
@@ -367,22 +378,24 @@ class HypePlanner:
             if not m:
                 continue
             below = store.level(d - 1) if d - 1 >= 2 else None
-            values = lv.value[:m].copy()
+            values, err = lv.value[:m].copy(), lv.err[:m].copy()
             src, act, dst = lv.src, lv.act, lv.dst
             for i in range(m):
                 if not drawn(src[i], act[i]):
                     continue
                 info = kernel.info(dst[i])
                 if info.terminal:
-                    values[i] = info.terminal_reward
+                    values[i], err[i] = info.terminal_reward, 0.0
                     continue
-                q_r, q_f, sup = q_values(kernel, below, dst[i], info, gamma, bounds[d - 2])
-                q = q_f if backup_filled else q_r
-                if sup is None:
-                    values[i] = q.max()
-                elif sup.any():
-                    values[i] = q[sup].max()
+                est = root_estimate(kernel, below, dst[i], info, gamma, bounds[d - 2], backup_filled)
+                sup = est.supported
+                if sup.any():
+                    k = int(np.flatnonzero(sup)[np.argmax(est.q[sup])])
+                    values[i] = est.q[k]
+                    err[i] = est.stderr[k] if np.isfinite(est.stderr[k]) else 0.0
             lv.set_values(values)
+            store.err[d, :m] = err
+            store.propagated = True
             lv.refresh()
 
     def _episodes_compiled(self, rng, roots, root_probs, params: HypeParams, bounds, n_episodes: int,

@@ -56,6 +56,8 @@ class EpisodeStore:
         self.value = np.zeros((D1, L))
         self.episode = np.zeros((D1, L), dtype=np.int64)
         self.g = np.zeros((D1, L))
+        self.err = np.zeros((D1, L))  # a standard error of V_i where a backup estimated it (planner._sweep), else 0
+        self.propagated = False       # whether any err is set (the estimator adds it to the root's spread)
         self.count = np.zeros(D1, dtype=np.int64)  # samples ever added per level
         self.e0 = None
         self.weights = kernel.new_weights(D1, L)
@@ -116,6 +118,7 @@ class EpisodeStore:
         self.dst[ds, ks] = S2
         self.act[ds, ks] = A
         self.value[ds, ks] = V
+        self.err[ds, ks] = 0.0
         self.episode[ds, ks] = episode
         self.count[ds] += 1
         if not w_idx.size:
@@ -182,7 +185,7 @@ class EpisodeStore:
         # q_i >= p(s'_i | s_i, a_i) / m > 0; the floor keeps rounding from dividing by zero
         u = np.where(valid, self.g[ds] / np.maximum(self.colsum[ds], 1e-300), 0.0)
         self.u[ds] = u
-        self.weights.refresh(ds, self.dst[ds], u, u * self.value[ds], valid)
+        self.weights.refresh(ds, self.dst[ds], u, u * self.value[ds], valid, self.g[ds])
 
     def _rebuild_weights(self, ds: np.ndarray) -> None:
         """Per-state mixture: levels ``ds`` recomputed from their samples."""
@@ -287,6 +290,7 @@ class Level:
     dst = property(lambda self: self.store.dst[self.depth])
     act = property(lambda self: self.store.act[self.depth])
     value = property(lambda self: self.store.value[self.depth])
+    err = property(lambda self: self.store.err[self.depth])
     episode = property(lambda self: self.store.episode[self.depth])
     colsum = property(lambda self: self.store.mixture_of(self.depth))
     M = property(lambda self: self.store.matrix_of(self.depth))
