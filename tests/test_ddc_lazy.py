@@ -363,3 +363,21 @@ def test_cli_evaluate_on_the_lazy_path_and_vi_refused():
     code, out = _run("evaluate", CORRIDOR, "--observations", CORRIDOR_OBS, "--episodes", "3")   # --backend vi
     assert code == 7 and "corridor.pl:" in out and "--backend vi needs a finite model" in out
     assert "symbio evaluate plan on it lazily" in out and "Traceback" not in out
+
+
+@pytest.mark.parametrize("path", ["flat", "factored", "lazy"])
+def test_storing_auto_is_hypes_max_wherever_no_value_is_drawn(path):
+    """HYPE's default ``storing=auto`` is ``max`` bit for bit on a finite model -- on the flat and the
+    factored kernel, and on the lazy path where every successor distribution enumerates (its sweeps,
+    root floor and propagated errors start only with a continuous draw)."""
+    entry = EXPECTED["wandering_2.txt"]
+    domain, options = os.path.join(DDC, entry["domain"]), DdcOptions(observations=os.path.join(SCEN, "wandering_2.txt"))
+    model = _lazy(domain, options.observations) if path == "lazy" else compile_file(domain, None, options).model
+    mode = (("mode", "factored"),) if path == "factored" else ()
+    out = {}
+    for storing in ("auto", "max"):
+        settings = SolveSettings(seed=4, options=(("episodes", 120), ("storing", storing), ("engine", "python")) + mode)
+        out[storing] = HypeBackend().solve(Problem(model), settings)
+    auto, hype_max = out["auto"], out["max"]
+    assert auto.extra["mode"] == path and auto.extra["parameters"]["storing"] == "auto"
+    assert auto.action == hype_max.action and auto.q == hype_max.q and auto.extra["stderr"] == hype_max.extra["stderr"]

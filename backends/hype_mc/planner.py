@@ -265,7 +265,7 @@ class HypePlanner:
         counts = store.count
         storing = effective_storing(kernel, params)
         drawn = kernel.drawn if storing == "auto" else None
-        floor = ROOT_FLOOR if drawn is not None else 0
+        seen_draw = False   # ``auto``: its lazy-path additions start with the first continuous draw
         select_filled = params.unseen in ("optimistic", "explore")
         backup_filled = params.unseen == "optimistic"
         single_root = len(roots) == 1
@@ -313,11 +313,13 @@ class HypePlanner:
                         greedy_counts[a_best] = greedy_counts.get(a_best, 0) + 1
                     j = min(int(draw() * n_a), n_a - 1) if draw() < eps else best
                     qbest = max(qbl)
-                if d == D and floor and single_root:
-                    j = self._root_floor(info, j, floor)
+                if d == D and seen_draw and single_root:
+                    j = self._root_floor(info, j, ROOT_FLOOR)
                 a = info.action_list[j]
                 s_next = sample_next(s, a)
-                steps.append((d, s, a, info.reward_list[j], qbest, drawn is not None and drawn(s, a)))
+                was_drawn = drawn is not None and drawn(s, a)
+                seen_draw = seen_draw or was_drawn
+                steps.append((d, s, a, info.reward_list[j], qbest, was_drawn))
                 nexts.append(s_next)
                 s = s_next
                 d -= 1
@@ -336,7 +338,7 @@ class HypePlanner:
                     v = qbest
             store.add_episode(out)
             done += 1
-            if drawn is not None and sweeps_after(done):
+            if seen_draw and sweeps_after(done):
                 self._sweep(bounds, params, drawn)
                 views = [None] * 2 + [store.weights.view(d) for d in range(2, D + 1)]
                 if done < n_episodes:   # ``most``: the root's greedy choices on the values before it are stale
@@ -344,7 +346,7 @@ class HypePlanner:
             if deadline is not None and time.perf_counter() - t0 >= deadline:
                 hit = done < n_episodes
                 break
-        if drawn is not None and not sweeps_after(done) and not hit:   # (past a deadline: the values as they are)
+        if seen_draw and not sweeps_after(done) and not hit:   # (past a deadline: the values as they are)
             self._sweep(bounds, params, drawn)
         return done, hit
 
