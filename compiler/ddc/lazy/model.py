@@ -11,12 +11,19 @@ actions, expected rewards) and per (state, action):
   ``max_branches`` branches): sampling is then one lookup in its cumulative
   table, p(s'|s,a) one dictionary lookup, R(s,a) exact -- the same numbers
   as the grounded model's row;
-* where a continuous distribution decides a value, a successor is sampled by
-  evaluating the step, p(s'|s,a) is the product of each variable's
-  probability or density of its value in s' (summed over the finite choices
-  of per-step variables), and R(s,a) is exact where the reward reads no
-  continuous value, else the mean of ``reward_samples`` sampled steps from a
-  generator seeded by the pair (the same number every time it is asked).
+* where the finite choices enumerate and the continuous values are read by
+  no rule of the step (a Gaussian pose the step only carries), the pair is a
+  *hybrid* row (:class:`_HybridRow`): its finite branches, each with one
+  distribution per continuous variable; a successor is a branch and a draw
+  of each, p(s'|s,a) a sum over the branches of s''s finite part of the
+  branch's probability times the densities -- no evaluation again;
+* where a continuous value is read in the step (or a per-step variable is
+  continuous), a successor is sampled by evaluating the step, p(s'|s,a) is
+  the product of each variable's probability or density of its value in s'
+  (summed over the finite choices of per-step variables), and R(s,a) is
+  exact where the reward reads no continuous value, else the mean of
+  ``reward_samples`` sampled steps from a generator seeded by the pair (the
+  same number every time it is asked).
 """
 
 from __future__ import annotations
