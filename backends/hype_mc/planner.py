@@ -104,6 +104,8 @@ def sweeps_after(done: int) -> bool:
     """Whether ``auto`` sweeps after ``done`` episodes (SWEEP_FIRST times a power of two)."""
     k, r = divmod(done, SWEEP_FIRST)
     return r == 0 and k > 0 and k & (k - 1) == 0
+
+
 COMPILE_PAYS_STEPS = 25_000
 EPISODES_PER_CALL = 1024  # episodes per call of the compiled loop (its uniforms: 1024 (1 + 3 D) doubles)
 
