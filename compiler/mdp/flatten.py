@@ -11,7 +11,9 @@ terminal masks. Value iteration, HYPE's fast path and the simulator use it.
 
 from __future__ import annotations
 
+import gc
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -292,6 +294,10 @@ def build_flat(model: Model, max_states: int = DEFAULT_MAX_STATES, timings: dict
                use_kernel: bool | str = True) -> FlatModel:
     """Enumerate the states reachable from the initial states of ``model``.
 
+    Python's cyclic garbage collector is paused meanwhile (the builder makes no cycles; its many small
+    arrays set off collections that walk every live object of the process, the model's included: ~5 %
+    of a 10^5-state build).
+
     ``budget_s``: stop (:class:`EnumerationBudget`, a LimitError) after that
     many CPU seconds of the process; checked between batches and between
     the variables a batch branches on.
@@ -306,6 +312,23 @@ def build_flat(model: Model, max_states: int = DEFAULT_MAX_STATES, timings: dict
     The flat model is the same array for array: the same branches in the
     same order.
     """
+    with _collector_paused():
+        return _build_flat(model, max_states, timings, max_transitions, budget_s, use_kernel)
+
+
+@contextmanager
+def _collector_paused():
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
+
+
+def _build_flat(model: Model, max_states: int, timings: dict | None, max_transitions: int, budget_s: float | None,
+                use_kernel: bool | str) -> FlatModel:
     t0 = time.perf_counter()
     budget = _Budget(budget_s)
     engine = "env" if use_kernel is True else (use_kernel or None)
