@@ -119,7 +119,8 @@ def test_each_actions_lists(model):
 
 def test_each_actions_lists_skip_the_rules_a_state_rules_out():
     """The enumeration's decision lists drop the tests of the action (they hold wherever the list is read)
-    and are indexed by a state variable: for each of its values, the rules scanned are the list's rules in
+    and are indexed by a variable set before they are read (the current state's, or a next-state one of
+    an earlier position: the mission's near/2 lists by the robot's next location): for each of its values, the rules scanned are the list's rules in
     order less exactly those that test the variable for another value, and their conjunctions no longer
     test it. First match then finds the rule the whole list finds (the flat models are the interpreter's:
     tests/test_kernel.py)."""
@@ -158,7 +159,8 @@ def test_each_actions_lists_skip_the_rules_a_state_rules_out():
     program = translate(model, per_action=True)
     plain = lists(translate(model, per_action=True, rule_index=False))
     conj = indexed = 0
-    for (ix, tests), (no_ix, full) in zip(lists(program), plain):
+    branch_indexed = 0
+    for row, ((ix, tests), (no_ix, full)) in enumerate(zip(lists(program), plain), start=nv):
         assert no_ix == 0 and len(tests) == len(full)
         conj += sum(isinstance(t, list) for t in full)
         assert all(a < action_addr for t in full if isinstance(t, list) for a, _, _ in t)  # no action test left
@@ -168,7 +170,11 @@ def test_each_actions_lists_skip_the_rules_a_state_rules_out():
         indexed += 1
         I = program.I
         x, size = int(I[ix]), int(I[ix + 1])
-        assert x < ns and size == len(model.state_vars[x].domain) + 1
+        pos = row % nv  # a current-state variable, or one of a position before the list's (set on the branch)
+        assert x < ns or x - ns < pos
+        var = model.state_vars[x] if x < ns else (model.interm_vars + model.state_vars)[x - ns]
+        assert size == len(var.domain) + 1
+        branch_indexed += x >= ns
         for t, f in zip(tests, full):
             assert t == ([r for r in f if r[0] != x] if isinstance(f, list) else f)
         n = len(full)
@@ -177,4 +183,4 @@ def test_each_actions_lists_skip_the_rules_a_state_rules_out():
             ruled_out = [i for i, f in enumerate(full) if f and any(a == x and (k == v) == bool(neg) for a, k, neg in f)]
             assert got == [i for i in range(n) if i not in ruled_out], v
         assert sum(int(I[ix + 3 + v]) - int(I[ix + 2 + v]) for v in range(size)) <= T.INDEX_SHARE * n * size
-    assert conj > 100 and indexed > 50, (conj, indexed)
+    assert conj > 100 and indexed > 50 and branch_indexed > 10, (conj, indexed, branch_indexed)

@@ -593,3 +593,58 @@ def test_too_many_branches_are_named_alike(engine, monkeypatch):
     _, err = flat_or_error(coins(7), False)
     assert err is not None and err[0] is LimitError and "more than 100 successor branches under flip" in err[1]
     assert flat_or_error(coins(7), engine)[1] == err
+
+
+def arithmetic_model(step_past_end: bool = False) -> Model:
+    """x in 0..3 and z in {0, 2, 4, 6}, their next values computed from one variable and constants (x + 1,
+    3 - x, 2 * x, z, and x - 0.5, in no domain, where the precondition rules it out); the branches' order and probabilities set by the actions.
+    ``step_past_end``: ``go`` adds 1 at x = 3 too (outside the domain: the model is in error)."""
+    Z = Ref(Layer.CUR, 1)
+    go = Ref(Layer.ACTION, 0)
+    labels = ("go", "flip", "double", "half")
+    step = Rule(And((eq(go, "go"), Cmp("<", X, Const(3)))) if not step_past_end else eq(go, "go"),
+                Categorical((Outcome(Const(0.7), Arith("+", (X, Const(1)))), Outcome(Const(0.3), X))))
+    x_cpd = CPD((step, Rule(eq(go, "flip"), Categorical((Outcome(Const(1.0), Arith("-", (Const(3), X))),))),
+                 Rule(And((eq(go, "double"), Cmp("<=", X, Const(1)))),
+                      Categorical((Outcome(Const(0.5), Arith("*", (X, Const(2)))), Outcome(Const(0.5), X))))),
+                Default(DefaultKind.PERSIST, generated=True))
+    z_cpd = CPD((Rule(Or((eq(go, "double"), eq(go, "flip"))),
+                      Categorical((Outcome(Const(0.6), Arith("*", (X, Const(2)))), Outcome(Const(0.4), Z)))),
+                 Rule(And((eq(go, "half"), eq(X, 0))), Categorical((Outcome(Const(1.0), Arith("-", (X, Const(0.5)))),))),
+                 Rule(eq(go, "half"), Categorical((Outcome(Const(1.0), Arith("*", (Z, Const(1.0)))),)))),
+                Default(DefaultKind.PERSIST, generated=True))
+    return Model(
+        name="arithmetic", language="ir",
+        state_vars=(Variable("x", (0, 1, 2, 3), VarType.INT), Variable("z", (0, 2, 4, 6), VarType.INT)),
+        action_vars=(Variable("action", labels, VarType.ENUM),),
+        actions=tuple(Action(label, (i,), TRUE if label != "half" else Not(eq(X, 0))) for i, label in enumerate(labels)),
+        next_cpds=(x_cpd, z_cpd), reward=Reward(RewardMode.ADDITIVE, (RewardTerm(TRUE, Arith("+", (X, Z))),)),
+        initial=(InitialState(1.0, (0, 0)),), discount=0.9, horizon=5, terminal=FALSE,
+        terminal_reward=Reward(RewardMode.ADDITIVE, ()))
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+@pytest.mark.parametrize("past_end", [False, True], ids=["in-domain", "past-the-end"])
+def test_a_number_of_one_variable_reads_its_table(engine, past_end):
+    """Where an outcome's value is one variable's, or that with constants added, subtracted or multiplied,
+    the enumeration reads the target index off a table (tables.VAL_NUMMAP) built with the stack machine's
+    float operations: the flat model is the interpreter's, and a value outside the domain is the same
+    located error."""
+    from symbio.compiler.mdp.kernel import tables as T
+
+    model = arithmetic_model(past_end)
+    program = T.translate(model, per_action=True)
+    I = program.I
+    modes = []  # of the outcomes of every list (the model's, then each action's)
+    for row in range(2 * (len(model.actions) + 1)):
+        c = int(I[T.H_CPDS]) + T.CPD_WIDTH * row
+        for q in range(int(I[c]), int(I[c]) + T.RULE_WIDTH * int(I[c + 1]), T.RULE_WIDTH):
+            if I[q + 1] == T.RULE_COMPUTED:
+                modes += [int(I[I[q + 3] + T.OUT_WIDTH * j]) for j in range(int(I[q + 2]))]
+    assert modes.count(T.VAL_NUMMAP) >= 8 and T.VAL_NUM not in modes
+    ref = check_flat(model, engine)
+    if past_end:
+        _, err = flat_or_error(model, False)
+        assert err[0] is ModelError and "outside" in err[1]
+    else:
+        assert ref.n_states == 16  # every (x, z)

@@ -83,6 +83,10 @@ TEST_CONJ = 4
 MAX_CONJ = 16
 RULE_CONST, RULE_COMPUTED = 0, 1
 VAL_CONST, VAL_SYM, VAL_BOOL, VAL_NUM = 0, 1, 2, 3
+# VAL_NUM whose value is one variable's, or that and constants (x + 1): its table also holds, after the
+# sorted values' order, the variable's address and the target index of each of its value indices
+# (:func:`_value_map`); an engine may read that instead of computing and searching
+VAL_NUMMAP = 4
 DEF_PERSIST, DEF_UNDEF, DEF_VALUE, DEF_ERROR = 0, 1, 2, 3
 _DEFAULTS = {DefaultKind.PERSIST: DEF_PERSIST, DefaultKind.UNDEF: DEF_UNDEF, DefaultKind.VALUE: DEF_VALUE,
              DefaultKind.ERROR: DEF_ERROR}
@@ -598,8 +602,9 @@ def translate(model: Model, tables: Tables | None = None, columns: bool = False,
     indexes: dict = {}  # a decision list's variable tests -> its rule index (:func:`_rule_index`), variable
     narrowed: dict = {}  # (condition, indexed variable) -> its conjunction's table without that variable
 
-    def write(cpd, t, index, conj: bool = False) -> list[int]:
-        """One decision list's rules and outcomes; its header row (``conj``: TEST_CONJ where it applies)."""
+    def write(cpd, t, index, conj: bool = False, pos: int = 0) -> list[int]:
+        """One decision list's rules and outcomes; its header row (``conj``: TEST_CONJ where it applies, and
+        the list of position ``pos`` may be indexed by a variable set before it)."""
         nonlocal K, rules, outs
         first = len(rules) // RULE_WIDTH
         tested = []  # per rule, its (addr, index, negated) variable tests (conj: the index below)
@@ -607,7 +612,10 @@ def translate(model: Model, tables: Tables | None = None, columns: bool = False,
             K = max(K, len(rule.dist.outcomes))
             cond = w.expression(rule.condition, "bool")
             test = w.test(cond)
-            if conj and test[0] == TEST_EVAL and isinstance(rule.condition, And) and len(rule.condition.args) <= MAX_CONJ:
+            if conj and test[0] != TEST_CONST and action_tests.exact(rule.condition) is not None:
+                test = [TEST_CONST, 1, 0]  # (a test of the action only: the list holds the rule where it holds)
+                tested.append(())
+            elif conj and test[0] == TEST_EVAL and isinstance(rule.condition, And) and len(rule.condition.args) <= MAX_CONJ:
                 hit = conjunctions.get(cond)  # (one table per condition, however many lists hold its rule)
                 if hit is None:
                     hit = conjunctions[cond] = _conj_test(w, action_tests, rule.condition.args) or (test, ())
@@ -640,7 +648,7 @@ def translate(model: Model, tables: Tables | None = None, columns: bool = False,
                 else:
                     v = w.expression(o.value, "any")
                     vk = w.kind_of(o.value)
-                    row = _value_mode(w, t, vk) + [v]
+                    row = _value_mode(w, t, vk, _value_map(w, o.value, v, t)) + [v]
                 outs += row + [w.expression(o.prob, "num", tuple(x.prob for x in rule.dist.outcomes[:oi]))]
             rules += [cond, RULE_COMPUTED, len(rule.dist.outcomes), off] + test
         d = cpd.default
@@ -652,7 +660,7 @@ def translate(model: Model, tables: Tables | None = None, columns: bool = False,
             arg = t.size
         elif d.kind is DefaultKind.VALUE:
             arg = t.index_of_value(d.value)
-        ix, key = _rule_index(w, tested, indexes) if conj and rule_index else (0, -1)
+        ix, key = _rule_index(w, tested, indexes, pos) if conj and rule_index else (0, -1)
         if key >= 0:  # the index decides every test of its variable: the rules' conjunctions drop them
             for i, tests in enumerate(tested):
                 q = RULE_WIDTH * (first + i)
@@ -681,7 +689,7 @@ def translate(model: Model, tables: Tables | None = None, columns: bool = False,
                 hit = written.get(keep)
                 if hit is None:
                     got = frozenset().union(*(reads_of[i] for i in keep))
-                    hit = written[keep] = (write(CPD(tuple(cpd.rules[i] for i in keep), cpd.default), t, index, True),
+                    hit = written[keep] = (write(CPD(tuple(cpd.rules[i] for i in keep), cpd.default), t, index, True, pos),
                                            got)
                 of_action.append(hit)
             per_pos.append(of_action)
@@ -767,7 +775,7 @@ def translate(model: Model, tables: Tables | None = None, columns: bool = False,
             o = base + OUT_WIDTH * i
             if out_arr[o] == VAL_SYM:
                 out_arr[o + 1] += extra_off
-            elif out_arr[o] == VAL_NUM:
+            elif out_arr[o] in (VAL_NUM, VAL_NUMMAP):
                 out_arr[o + 2] += extra_off
     for row in cpd_rows:
         row[0] = rules_off + RULE_WIDTH * row[0]
@@ -804,12 +812,13 @@ class _ActionTests:
                 self.by_value[i][k] = self.by_value[i].get(k, 0) | (1 << a)
         self.memo: dict[int, tuple[Expr, int]] = {}
         self.literals: dict[int, tuple[Expr, int | None]] = {}
+        self.exacts: dict[int, tuple[Expr, int | None]] = {}
 
     def mask(self, cond: Expr) -> int:
         hit = self.memo.get(id(cond))
         if hit is not None and hit[0] is cond:
             return hit[1]
-        got = self.literal(cond)
+        got = self.exact(cond)  # (write() relies on it: a rule of the action only is kept where it holds)
         if got is not None:
             self.memo[id(cond)] = (cond, got)
             return got
@@ -824,6 +833,33 @@ class _ActionTests:
                     got |= self.mask(x)
         self.memo[id(cond)] = (cond, got)
         return got
+
+    def exact(self, cond: Expr) -> int | None:
+        """The exact mask of a condition of action variables only (:meth:`literal`s under and, or, not),
+        else None: under an action its mask keeps, such a condition holds."""
+        hit = self.exacts.get(id(cond))
+        if hit is not None and hit[0] is cond:
+            return hit[1]
+        got = self._exact(cond)
+        self.exacts[id(cond)] = (cond, got)
+        return got
+
+    def _exact(self, cond: Expr) -> int | None:
+        got = self.literal(cond)
+        if got is not None:
+            return got
+        if isinstance(cond, Not):
+            got = self.exact(cond.arg)
+            return None if got is None else self.all & ~got
+        if isinstance(cond, (And, Or)):
+            masks = [self.exact(x) for x in cond.args]
+            if not masks or any(m is None for m in masks):
+                return None
+            got = masks[0]
+            for m in masks[1:]:
+                got = got & m if isinstance(cond, And) else got | m
+            return got
+        return None
 
     def literal(self, cond: Expr) -> int | None:
         """The exact mask of a test of one action variable (``a``, ``a == v``, their negations), else None."""
@@ -898,7 +934,7 @@ def conj_row(addr: int, index: int, negated: bool) -> int:
 INDEX_RULES, INDEX_SHARE = 3, 0.6
 
 
-def _rule_index(w: _Writer, tested, memo: dict) -> tuple[int, int]:
+def _rule_index(w: _Writer, tested, memo: dict, pos: int) -> tuple[int, int]:
     """The extra-section offset (relative; 0: none) of a decision list's index by one state variable, and
     that variable's address (-1: none).
 
@@ -908,24 +944,27 @@ def _rule_index(w: _Writer, tested, memo: dict) -> tuple[int, int]:
     them and finds the same rule, and the rules' tests of X hold there (the caller drops them). The
     table: [X's address, n values (its domain and the undefined value), n + 1 offsets from the table's
     start, then per value its rules' numbers in the list].
-    X is the current-state variable most rules test for a value; lists with the same tests share a table.
+    X is the variable most rules test for a value among those a row of the enumeration has set when it
+    reads the list of position ``pos`` (interm first): the current state's, and the intermediate and
+    next-state ones of the positions before it (on the branch so far, or their defaults); lists with the
+    same tests and position share a table.
     """
     n = len(tested)
     if n < INDEX_RULES:
         return 0, -1
-    key = tuple(tested)
+    key = (tuple(tested), pos)
     hit = memo.get(key)
     if hit is not None:
         return hit
     count: dict[int, int] = {}
     for tests in tested:
         for a, _, neg in tests:
-            if a < w.ns and not neg:
+            if not neg and (a < w.ns or a - w.ns < pos):  # (a branch variable's position: its address - ns)
                 count[a] = count.get(a, 0) + 1
     got = (0, -1)
     if count:
         a = max(sorted(count), key=count.get)
-        size = w.tables.state[a].size + 1
+        size = _var_table(w, a).size + 1
         per_value: list[list[int]] = [[] for _ in range(size)]
         for i, tests in enumerate(tested):
             allowed = None  # the values of X under which rule i may fire (None: any)
@@ -942,6 +981,15 @@ def _rule_index(w: _Writer, tested, memo: dict) -> tuple[int, int]:
             got = w.index_table([a, size] + ptr + [i for x in per_value for i in x]), a
     memo[key] = got
     return got
+
+
+def _var_table(w: _Writer, a: int):
+    """The table of the current-state, intermediate or next-state variable at address ``a``."""
+    if a < w.ns:
+        return w.tables.state[a]
+    if a < w.ns + w.ni:
+        return w.tables.interm[a - w.ns]
+    return w.tables.state[a - w.ns - w.ni]
 
 
 def _action_ref(e: Expr) -> bool:
@@ -964,8 +1012,9 @@ def _branch_depths(rule, ni: int) -> frozenset:
     return frozenset(got)
 
 
-def _value_mode(w: _Writer, t, vk: str) -> list[int]:
-    """How a computed value becomes the variable's index: (mode, a, b), as codegen's ``_index_code``."""
+def _value_mode(w: _Writer, t, vk: str, mapped: list[int] | None = None) -> list[int]:
+    """How a computed value becomes the variable's index: (mode, a, b), as codegen's ``_index_code``
+    (``mapped``: :func:`_value_map`'s table, for VAL_NUMMAP)."""
     if t.kind == SYM:
         if vk != SYM:
             raise Unsupported(f"a number is assigned to {t.var}, whose values are terms")
@@ -977,7 +1026,42 @@ def _value_mode(w: _Writer, t, vk: str) -> list[int]:
         return [VAL_BOOL, t.true_index, fi]
     srt = len(w.F)
     w.F.extend(float(x) for x in t.num_sorted)
-    return [VAL_NUM, srt, w.extra([t.size] + [int(x) for x in t.num_order])]  # the size, then the order
+    order = [t.size] + [int(x) for x in t.num_order]  # the size, then the order
+    if mapped is not None:
+        return [VAL_NUMMAP, srt, w.extra(order + mapped)]
+    return [VAL_NUM, srt, w.extra(order)]
+
+
+_MAP_OPS = {OP_ADDK: lambda x, k: x + k, OP_SUBK: lambda x, k: x - k, OP_RSUBK: lambda x, k: k - x,
+            OP_MULK: lambda x, k: x * k}
+_MAP_SIZE = 4096  # value indices of the variable read, at most
+
+
+def _value_map(w: _Writer, e: Expr, eid: int, t) -> list[int] | None:
+    """[address, then per value index of the one variable ``e`` reads, the index in ``t`` of what ``e``
+    computes there (-1: outside its domain)]; None unless ``e``'s code reads that variable's value, then
+    adds, subtracts or multiplies constants. The same float operations as the stack machine's, so the
+    same index as evaluating and searching (the first equal sorted value; NaN, undefined, finds none)."""
+    if t.kind != NUM:
+        return None
+    code = w.instructions(eid)
+    used = list(refs(e))
+    if len(used) != 1 or code[0][0] != OP_CODEREF or any(c[0] not in _MAP_OPS for c in code[1:]):
+        return None
+    ref = used[0]
+    src = w.tables.layer(ref.layer)[ref.index]
+    if src.kind != NUM or code[0][1] != w.addr(ref) or len(src.codes) > _MAP_SIZE:
+        return None
+    first: dict = {}
+    for x, k in zip(t.num_sorted.tolist(), t.num_order.tolist()):
+        first.setdefault(x, int(k))
+    out = [code[0][1]]
+    for i in range(len(src.codes)):
+        x = w.F[code[0][2] + i]
+        for op, k, _, _ in code[1:]:
+            x = _MAP_OPS[op](x, w.F[k])
+        out.append(first.get(x, -1))  # (NaN is never a key's equal)
+    return out
 
 
 def draw_runs(program: Program) -> tuple[tuple[int, int, bool], ...] | None:

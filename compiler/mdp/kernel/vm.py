@@ -1065,6 +1065,10 @@ def _dist(I, F, pos, vals, ok, op, st):
                 mode = I[w]
                 if mode == {VAL_CONST}:
                     ok[j] = I[w + 1]
+                elif mode == {VAL_NUMMAP}:
+                    b = I[w + 2]
+                    at = b + 1 + I[b]
+                    ok[j] = I[at + 1 + vals[I[at]]]
                 else:
                     ok[j] = _index(I, F, mode, I[w + 1], I[w + 2], _eval(I, F, I[w + 3], vals, st, op))
                 op[j] = _eval(I, F, I[w + 4], vals, st, op)
@@ -1893,6 +1897,10 @@ def _xrules(I, F, c, vals, ok, op, st):
                 mode = I[w]
                 if mode == {VAL_CONST}:
                     ok[j] = I[w + 1]
+                elif mode == {VAL_NUMMAP}:  # the variable's index to the target's (tables._value_map)
+                    b = I[w + 2]
+                    at = b + 1 + I[b]
+                    ok[j] = I[at + 1 + vals[I[at]]]
                 elif mode == {VAL_NUM}:
                     ok[j] = _xnum(I, F, I[w + 1], I[w + 2], _xeval(I, F, I[w + 3], vals, st, op))
                 else:
