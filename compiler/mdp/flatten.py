@@ -567,7 +567,7 @@ def _transitions(n: int, A: int, trip_src, trip_cnt, trip_cols, trip_p) -> sp.cs
         if trip_src[a]:
             counts[a * n + np.concatenate(trip_src[a])] = np.concatenate(trip_cnt[a])
     indptr = np.zeros(A * n + 1, dtype=index_dtype)
-    np.cumsum(counts, out=indptr[1:])
+    indptr[1:] = np.cumsum(counts)  # (a cumsum into the narrower type would cast element by element)
     indices = np.concatenate([c for per in trip_cols for c in per]).astype(index_dtype, copy=False)
     data = np.concatenate([p for per in trip_p for p in per])
     P = sp.csr_matrix((data, indices, indptr), shape=(A * n, n))

@@ -134,6 +134,7 @@ class _Writer:
         self.depth = 1  # the column form: the deepest stack of an expression
         self.tables = tables
         self.ns, self.ni = ns, ni
+        self.sym_tables: dict[int, int] = {}  # a variable table's id -> the offset of its symbol-to-index table
         self.code: list[int] = []
         self.F: list[float] = []
         self.I_extra: list[int] = []  # lookup tables (symbol -> index, number order), placed after the code
@@ -602,55 +603,69 @@ def translate(model: Model, tables: Tables | None = None, columns: bool = False,
     indexes: dict = {}  # a decision list's variable tests -> its rule index (:func:`_rule_index`), variable
     narrowed: dict = {}  # (condition, indexed variable) -> its conjunction's table without that variable
 
-    def write(cpd, t, index, conj: bool = False, pos: int = 0) -> list[int]:
-        """One decision list's rules and outcomes; its header row (``conj``: TEST_CONJ where it applies, and
-        the list of position ``pos`` may be indexed by a variable set before it)."""
-        nonlocal K, rules, outs
-        first = len(rules) // RULE_WIDTH
-        tested = []  # per rule, its (addr, index, negated) variable tests (conj: the index below)
-        for rule in cpd.rules:
-            K = max(K, len(rule.dist.outcomes))
-            cond = w.expression(rule.condition, "bool")
-            test = w.test(cond)
-            if conj and test[0] != TEST_CONST and action_tests.exact(rule.condition) is not None:
-                test = [TEST_CONST, 1, 0]  # (a test of the action only: the list holds the rule where it holds)
-                tested.append(())
-            elif conj and test[0] == TEST_EVAL and isinstance(rule.condition, And) and len(rule.condition.args) <= MAX_CONJ:
-                hit = conjunctions.get(cond)  # (one table per condition, however many lists hold its rule)
-                if hit is None:
-                    hit = conjunctions[cond] = _conj_test(w, action_tests, rule.condition.args) or (test, ())
-                test = hit[0]
-                tested.append(hit[1])
-            elif test[0] in (TEST_VAR, TEST_NVAR):
-                tested.append(((test[1], test[2], test[0] == TEST_NVAR),))
-            else:
-                tested.append(())
-            const = all(isinstance(o.prob, Const) and isinstance(o.value, Const) for o in rule.dist.outcomes)
-            off = len(outs)
-            if const:
-                n = 0
-                for o in rule.dist.outcomes:
-                    k = t.index_of_value(o.value.value)
-                    if k < 0:
-                        raise Unsupported(f"a value outside the domain of {t.var}")
-                    p = float(o.prob.value)
-                    if p > 0:
-                        outs += [k, w.const(p)]
-                        n += 1
-                rules += [cond, RULE_CONST, n, off] + test
-                continue
+    rule_rows: dict = {}  # (rule, target, conj) -> its row and variable tests (its outcomes written once)
+
+    def rule_row(rule, t, conj: bool):
+        """A rule's row (its outcomes written, once however many lists hold it) and its variable tests."""
+        nonlocal outs
+        key = (id(rule), id(t), conj)
+        hit = rule_rows.get(key)
+        if hit is not None and hit[0] is rule:
+            return hit[1], hit[2]
+        cond = w.expression(rule.condition, "bool")
+        test = w.test(cond)
+        if conj and test[0] != TEST_CONST and action_tests.exact(rule.condition) is not None:
+            test = [TEST_CONST, 1, 0]  # (a test of the action only: the list holds the rule where it holds)
+            tested = ()
+        elif conj and test[0] == TEST_EVAL and isinstance(rule.condition, And) and len(rule.condition.args) <= MAX_CONJ:
+            hit = conjunctions.get(cond)  # (one table per condition, however many lists hold its rule)
+            if hit is None:
+                hit = conjunctions[cond] = _conj_test(w, action_tests, rule.condition.args) or (test, ())
+            test, tested = hit
+        elif test[0] in (TEST_VAR, TEST_NVAR):
+            tested = ((test[1], test[2], test[0] == TEST_NVAR),)
+        else:
+            tested = ()
+        const = all(isinstance(o.prob, Const) and isinstance(o.value, Const) for o in rule.dist.outcomes)
+        off = len(outs)
+        if const:
+            n = 0
+            for o in rule.dist.outcomes:
+                k = t.index_of_value(o.value.value)
+                if k < 0:
+                    raise Unsupported(f"a value outside the domain of {t.var}")
+                p = float(o.prob.value)
+                if p > 0:
+                    outs += [k, w.const(p)]
+                    n += 1
+            row = [cond, RULE_CONST, n, off] + test
+        else:
             for oi, o in enumerate(rule.dist.outcomes):
                 if isinstance(o.value, Const):
                     k = t.index_of_value(o.value.value)
                     if k < 0:
                         raise Unsupported(f"a value outside the domain of {t.var}")
-                    row = [VAL_CONST, k, 0, -1]
+                    out = [VAL_CONST, k, 0, -1]
                 else:
                     v = w.expression(o.value, "any")
                     vk = w.kind_of(o.value)
-                    row = _value_mode(w, t, vk, _value_map(w, o.value, v, t)) + [v]
-                outs += row + [w.expression(o.prob, "num", tuple(x.prob for x in rule.dist.outcomes[:oi]))]
-            rules += [cond, RULE_COMPUTED, len(rule.dist.outcomes), off] + test
+                    out = _value_mode(w, t, vk, _value_map(w, o.value, v, t)) + [v]
+                outs += out + [w.expression(o.prob, "num", tuple(x.prob for x in rule.dist.outcomes[:oi]))]
+            row = [cond, RULE_COMPUTED, len(rule.dist.outcomes), off] + test
+        rule_rows[key] = (rule, row, tested)
+        return row, tested
+
+    def write(cpd, t, index, conj: bool = False, pos: int = 0) -> list[int]:
+        """One decision list's rules and outcomes; its header row (``conj``: TEST_CONJ where it applies, and
+        the list of position ``pos`` may be indexed by a variable set before it)."""
+        nonlocal K, rules
+        first = len(rules) // RULE_WIDTH
+        tested = []  # per rule, its (addr, index, negated) variable tests (conj: the index below)
+        for rule in cpd.rules:
+            K = max(K, len(rule.dist.outcomes))
+            row, tests = rule_row(rule, t, conj)
+            rules += row
+            tested.append(tests)
         d = cpd.default
         kind = _DEFAULTS[d.kind]
         arg = 0
@@ -766,11 +781,16 @@ def translate(model: Model, tables: Tables | None = None, columns: bool = False,
         if rule_arr[r, 4] == TEST_CONJ:  # its table sits in the extra section
             rule_arr[r, 5] += extra_off
     out_arr = np.array(outs, dtype=np.int64)
-    # computed outcomes: the SYM and NUM modes point into the extra section
+    # computed outcomes: the SYM and NUM modes point into the extra section (each rule's once: the lists
+    # that hold a rule share its outcomes)
+    fixed = set()
     for r in range(rule_arr.shape[0]):
         if rule_arr[r, 1] != RULE_COMPUTED:
             continue
         base = int(rule_arr[r, 3]) - outs_off
+        if base in fixed:
+            continue
+        fixed.add(base)
         for i in range(int(rule_arr[r, 2])):
             o = base + OUT_WIDTH * i
             if out_arr[o] == VAL_SYM:
@@ -1018,7 +1038,10 @@ def _value_mode(w: _Writer, t, vk: str, mapped: list[int] | None = None) -> list
     if t.kind == SYM:
         if vk != SYM:
             raise Unsupported(f"a number is assigned to {t.var}, whose values are terms")
-        return [VAL_SYM, w.extra(t.sym_to_index), len(t.sym_to_index)]
+        at = w.sym_tables.get(id(t))  # (one table a variable: it is as long as the model's symbols)
+        if at is None:
+            at = w.sym_tables[id(t)] = w.extra(t.sym_to_index)
+        return [VAL_SYM, at, len(t.sym_to_index)]
     if vk == SYM:
         raise Unsupported(f"a term is assigned to {t.var}")
     if t.kind == BOOL:
