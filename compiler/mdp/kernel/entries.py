@@ -367,9 +367,7 @@ class Kernel:
             break
         if P and stop is None:
             self._level_ratio = max(ratio, nb / P)
-        if self.n_interm:
-            hits = np.concatenate([hits[:, self.n_interm:], hits[:, :self.n_interm]], axis=1)
-        return Level(aptr, rows, keys[:nb], p[:nb], rsum, counts, hits, stop)
+        return Level(aptr, rows, keys[:nb], p[:nb], rsum, counts, self._hits(hits), stop)
 
     def _flat_program(self):
         """The table-driven kernel's tables for the enumeration (with each action's own decision lists and
@@ -381,8 +379,10 @@ class Kernel:
         return self.module.program
 
     def _hits(self, pos_hits: np.ndarray) -> np.ndarray:
-        """Positions (interm first) to the flat builder's layout (next-state variables first)."""
-        return np.concatenate([pos_hits[self.n_interm:], pos_hits[: self.n_interm]])
+        """Positions (interm first, the last axis) to the flat builder's layout (next-state variables first)."""
+        if not self.n_interm:
+            return pos_hits
+        return np.concatenate([pos_hits[..., self.n_interm:], pos_hits[..., : self.n_interm]], axis=-1)
 
     # --- the single-state entry ------------------------------------------------------------
 

@@ -691,13 +691,12 @@ def translate(model: Model, tables: Tables | None = None, columns: bool = False,
         cpd_rows.append(write(cpd, t, index))
     deps = None
     if per_action:  # then each action's: rows (a + 1) * nv + pos
-        tests = action_tests
         nv = len(cpds)
         per_pos = []  # per variable, each action's decision list: (header row, depths its rules read)
         for pos, (cpd, t, index) in enumerate(cpds):
             reads_of = [_branch_depths(rule, ni) for rule in cpd.rules]
             written: dict = {}
-            masks = [tests.mask(rule.condition) for rule in cpd.rules]
+            masks = [action_tests.mask(rule.condition) for rule in cpd.rules]
             of_action = []
             for a in range(nact):
                 keep = tuple(i for i, m in enumerate(masks) if m >> a & 1)
@@ -744,7 +743,7 @@ def translate(model: Model, tables: Tables | None = None, columns: bool = False,
     if per_action:  # each action's reward after the model's (an offset relative to rew_off, fixed up below)
         reward_at = np.zeros(nact, dtype=np.int64)
         seen: dict = {}
-        masks = [tests.mask(term.condition) for term in model.reward.terms]
+        masks = [action_tests.mask(term.condition) for term in model.reward.terms]
         for a in range(nact):
             keep = tuple(i for i, m in enumerate(masks) if m >> a & 1)
             hit = seen.get(keep)
