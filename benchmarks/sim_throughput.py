@@ -5,7 +5,9 @@ instances 5 and 10 (``--domains`` picks), under a uniformly random policy:
 
 * batched steps per second at steady state: symbio simulates ``--batch``
   episodes at once on the model's compiled kernel (``compiler/mdp/kernel``;
-  ``--kernel`` picks the engine, ``off`` the interpreter), a step of one
+  ``--kernel`` picks the engine: by default the table-driven VM, the
+  simulator's own default; ``numba`` each model's generated code, whose
+  first compile takes minutes an instance; ``off`` the interpreter), a step of one
   episode counting as one step; the peer is pyRDDLGym-jax's jitted batched
   rollouts (``JaxRDDLCompiler.compile_rollouts``, the same batch, horizon
   ``--horizon``, CPU) whose policy switches on one ground action fluent
@@ -188,8 +190,10 @@ def main():
     parser.add_argument("--horizon", type=int, default=40)
     parser.add_argument("--single-steps", type=int, default=20000, help="symbio's single-state steps per run")
     parser.add_argument("--gym-steps", type=int, default=2000, help="pyRDDLGym: steps per run")
-    parser.add_argument("--kernel", choices=("numba", "numpy", "vm", "off"), default="numba",
-                        help="vm: the table-driven kernel (benchmarks/kernel_vm.py compares it with the others)")
+    parser.add_argument("--kernel", choices=("numba", "numpy", "vm", "off"), default="vm",
+                        help="vm (default): the table-driven kernel, the simulator's own default where it is compiled"
+                             " (benchmarks/kernel_vm.py compares it with the others); numba: each model's generated"
+                             " code (a first compile of minutes per instance)")
     parser.add_argument("--domains", default=",".join(DOMAINS))
     parser.add_argument("--instances", default=",".join(map(str, INSTANCES)))
     parser.add_argument("--seed", type=int, default=0)

@@ -97,6 +97,55 @@ def test_only_compiled_it_switches_after_the_interpreter_ran_a_while(model, engi
     assert "vm" not in engines
 
 
+class _Steps:
+    """The simulator's clock: each reading of the CPU time one second later (a step a second)."""
+
+    def __init__(self):
+        self.now = 0.0
+
+    def process_time(self):
+        self.now += 1.0
+        return self.now
+
+    perf_counter = staticmethod(time.perf_counter)
+
+
+def episodes(simulator, seed=3):
+    from symbio.compiler.mdp.simulator import RandomPolicy
+
+    return simulator.run(RandomPolicy(simulator.sampler), 200, 12, 0.95, np.random.default_rng(seed)).returns
+
+
+def test_the_simulator_steps_on_the_vm_where_loaded_and_after_a_while_where_compiled(model, monkeypatch):
+    """``Simulator(model)`` with SYMBIO_KERNEL unset follows the flat builder's default: the VM where it is
+    loaded; where it is only compiled, the interpreter until the episodes have run longer than the load
+    takes, then the VM, mid-episode; the interpreter with SYMBIO_KERNEL=off. The same episodes every way."""
+    from symbio.compiler.mdp import simulator as S
+
+    monkeypatch.delenv("SYMBIO_KERNEL", raising=False)
+    vm.evaluator()
+    reference = episodes(S.Simulator(model, kernel=False))
+    loaded = S.Simulator(model)
+    assert loaded.sampler.kernel is not None and loaded.sampler.kernel.engine == "vm"
+    assert np.array_equal(episodes(loaded), reference)
+
+    monkeypatch.setattr(S, "flat_default", lambda: "later")
+    monkeypatch.setattr(S, "time", _Steps())
+    monkeypatch.setattr(flatten, "VM_LOAD_AFTER_S", 4.5)  # four steps on the interpreter, then the VM
+    later = S.Simulator(model)
+    assert later.sampler.kernel is None
+    assert np.array_equal(episodes(later), reference)
+    assert later.sampler.kernel is not None and later.sampler.kernel.engine == "vm"
+
+    monkeypatch.setattr(flatten, "VM_LOAD_AFTER_S", 1e9)  # shorter than the load: no switch
+    short = S.Simulator(model)
+    assert np.array_equal(episodes(short), reference) and short.sampler.kernel is None
+
+    monkeypatch.undo()
+    monkeypatch.setenv("SYMBIO_KERNEL", "off")
+    assert S.Simulator(model).sampler.kernel is None
+
+
 def test_never_a_compile(monkeypatch):
     monkeypatch.delenv("SYMBIO_KERNEL", raising=False)
     monkeypatch.setattr(vm, "loaded", lambda: False)

@@ -28,7 +28,7 @@ import numpy as np
 
 from ..ir.model import Model
 from ...errors import SolverError, UsageError
-from .kernel import kernel_for
+from .kernel import flat_default, kernel_for
 from .sampler import FactoredSampler
 
 BATCH = 1 << 16  # episodes simulated together: a step's arrays stay small, a longer run goes batch by batch
@@ -129,11 +129,32 @@ class Simulator:
     """Runs episodes of a model with a policy, all rows at once."""
 
     def __init__(self, model: Model, sampler: FactoredSampler | None = None, kernel: bool = True):
-        """``kernel``: step with the model's compiled kernel (:mod:`.kernel`) where it has one."""
+        """``kernel``: step with the model's compiled kernel (:mod:`.kernel`) where it has one: what
+        ``SYMBIO_KERNEL`` asks for; unset, the flat builder's default (:func:`.kernel.flat_default`): the
+        table-driven kernel where its evaluator is loaded in the process, or, where it is only compiled on
+        the machine, once the episodes have run for :data:`.flatten.VM_LOAD_AFTER_S` CPU seconds on the
+        interpreter (its load's cost; the same episodes either way, the kernel drawing the interpreter's
+        uniforms); never a compile."""
         self.model = model
         self.sampler = sampler or FactoredSampler(model)
+        self._switch = ""  # "later": load the table-driven kernel once the interpreter has run a while
+        self._started: float | None = None
         if kernel and self.sampler.kernel is None:
             compiled = kernel_for(model, tables=self.sampler.tables)
+            if compiled is None:
+                self._switch = flat_default()
+                if self._switch == "now":
+                    compiled = kernel_for(model, "vm", tables=self.sampler.tables)
+                    self._switch = ""
+            if compiled is not None:
+                self.sampler.attach_kernel(compiled)
+
+    def _maybe_switch(self) -> None:
+        from .flatten import VM_LOAD_AFTER_S
+
+        if time.process_time() - self._started > VM_LOAD_AFTER_S:
+            self._switch = ""
+            compiled = kernel_for(self.model, "vm", tables=self.sampler.tables)
             if compiled is not None:
                 self.sampler.attach_kernel(compiled)
 
@@ -150,6 +171,8 @@ class Simulator:
         if horizon < 1:
             raise UsageError(f"the horizon must be at least 1 (got {horizon})")
         t0 = time.perf_counter()
+        if self._started is None:
+            self._started = time.process_time()
         if initial is not None:
             initial = np.array(initial, dtype=np.int64)
         total = episodes if initial is None else initial.shape[0]
@@ -170,6 +193,8 @@ class Simulator:
         scale = 1.0
         steps = 0
         for t in range(horizon):
+            if self._switch:
+                self._maybe_switch()
             if has_terminal:
                 term = sampler.terminal(states)
                 if term.any():
