@@ -70,7 +70,7 @@ def test_off_keeps_the_interpreter(model, engines, monkeypatch):
 
 
 class _Clock:
-    """The builder's clock: each reading of the CPU time one second later (a layer a second)."""
+    """The builder's or the simulator's clock: each reading of the CPU time one second later."""
 
     def __init__(self):
         self.now = 0.0
@@ -97,19 +97,6 @@ def test_only_compiled_it_switches_after_the_interpreter_ran_a_while(model, engi
     assert "vm" not in engines
 
 
-class _Steps:
-    """The simulator's clock: each reading of the CPU time one second later (a step a second)."""
-
-    def __init__(self):
-        self.now = 0.0
-
-    def process_time(self):
-        self.now += 1.0
-        return self.now
-
-    perf_counter = staticmethod(time.perf_counter)
-
-
 def episodes(simulator, seed=3):
     from symbio.compiler.mdp.simulator import RandomPolicy
 
@@ -130,7 +117,7 @@ def test_the_simulator_steps_on_the_vm_where_loaded_and_after_a_while_where_comp
     assert np.array_equal(episodes(loaded), reference)
 
     monkeypatch.setattr(S, "flat_default", lambda: "later")
-    monkeypatch.setattr(S, "time", _Steps())
+    monkeypatch.setattr(S, "time", _Clock())  # (a step a second)
     monkeypatch.setattr(flatten, "VM_LOAD_AFTER_S", 4.5)  # four steps on the interpreter, then the VM
     later = S.Simulator(model)
     assert later.sampler.kernel is None
