@@ -218,8 +218,12 @@ def measure(args) -> None:
                 def on_step(ep, t, row, a):
                     losses[ep] += discount ** t * regret.loss(row, a, horizon - t)
 
-                ev = evaluate(model, b, args.rounds, settings, args.max_states, with_optimum=False,
-                              on_step=None if regret is None else on_step)
+                try:
+                    ev = evaluate(model, b, args.rounds, settings, args.max_states, with_optimum=False,
+                                  on_step=None if regret is None else on_step)
+                except SymbioError as err:  # (a backend that cannot plan the instance is named, the run goes on)
+                    print(f"{name}: {b} @ {deadline:g} s: {err.message}", file=sys.stderr, flush=True)
+                    continue
                 data = ev.to_json()
                 label = b if not extra else (f"hype-{args.hype_episodes}" if b == "hype" and not args.hype else
                                              f"{b}-" + ",".join(f"{k}={v}" for k, v in extra.items()))
