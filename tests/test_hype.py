@@ -348,3 +348,33 @@ def test_solve_and_compare_on_the_command_line(runner, tmp_path):
     assert cmp["vi_action"] == "deliver(coke,robert)" and len(cmp["hype_actions"]) == 3
     assert set(cmp["hype_q_mean"]) == set(cmp["vi_q"]) and 0.0 <= cmp["agreement"] <= 1.0
     assert runner.invoke(cli, ["compare", str(path), "--seeds", "2", "--episodes", "30"]).exit_code == 0
+
+
+def counter(top: int = 4):
+    """x in 0..top, ``inc`` adds one (while x < top), ``stay`` keeps it; each step pays 2x - 1: a reward value
+    that reads the state, so no constant bounds it."""
+    from symbio.compiler.ir.expr import TRUE, Arith, Cmp, Const, Layer, Ref, eq
+    from symbio.compiler.ir.model import (CPD, Action, Categorical, Default, DefaultKind, InitialState, Model,
+                                          Outcome, Reward, RewardMode, RewardTerm, Rule, Variable, VarType)
+
+    x, act = Ref(Layer.CUR, 0), Ref(Layer.ACTION, 0)
+    inc = Rule(eq(act, "inc"), Categorical((Outcome(Const(0.9), Arith("+", (x, Const(1)))), Outcome(Const(0.1), x))))
+    return Model(
+        name="counter", language="ir", state_vars=(Variable("x", tuple(range(top + 1)), VarType.INT),),
+        action_vars=(Variable("action", ("inc", "stay"), VarType.ENUM),),
+        actions=(Action("inc", (0,), Cmp("<", x, Const(top))), Action("stay", (1,), TRUE)),
+        next_cpds=(CPD((inc,), Default(DefaultKind.PERSIST, generated=True)),),
+        reward=Reward(RewardMode.ADDITIVE, (RewardTerm(TRUE, Arith("-", (Arith("*", (Const(2), x)), Const(1)))),)),
+        initial=(InitialState(1.0, (0,)),), discount=1.0, horizon=4)
+
+
+def test_a_reward_that_reads_the_state_is_bounded_over_its_domains():
+    """The factored path bounds 2x - 1 over x's domain (at most 7 a step; IPPC 2018's ChromaticDice pays the
+    dice's values so), where it stopped with "cannot bound the value"; the bound holds, and HYPE decides as VI."""
+    model = counter()
+    r_max, t_max = FactoredKernel(model).reward_bounds()
+    assert r_max == 7.0 and t_max == 0.0
+    flat_max, _ = FlatKernel(Problem(model).flat).reward_bounds()
+    assert r_max >= flat_max
+    fact = _solve(model, seed=1, episodes=300, flat_limit=2)
+    assert fact.extra["mode"] == "factored" and fact.action == _vi(model).action == "inc"

@@ -27,6 +27,8 @@ import weakref
 
 import numpy as np
 
+from ...compiler.ir.bounds import bounds, truth
+from ...compiler.ir.values import is_numeric
 from ...compiler.mdp.evaluate import full, runs
 from ...compiler.ir.expr import Layer, refs
 from ...compiler.mdp.flatten import FlatModel
@@ -452,9 +454,9 @@ class FactoredKernel:
             self._info[k] = got
         return got
 
-    def reward_bounds(self) -> tuple[float, float]:
-        """Bounds from the reward terms' constant values (None where not constant)."""
-        return _bound(self.model.reward), _bound(self.model.terminal_reward)
+    def reward_bounds(self) -> tuple[float | None, float | None]:
+        """Bounds of the reward and the terminal reward over the variables' domains (None: unbounded)."""
+        return _bound(self.model.reward, self.model), _bound(self.model.terminal_reward, self.model)
 
     def expected_rewards(self, rows: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """E[reward | s, a] per row, enumerating the variables the reward reads."""
@@ -561,20 +563,51 @@ def _reward_closure(model: Model) -> tuple[set[int], set[int]]:
     return interm, nxt
 
 
-def _bound(reward) -> float | None:
-    """The largest value a reward can pay, when its term values are constants."""
-    from ...compiler.ir.expr import Const
-
-    values = []
+def _bound(reward, model) -> float | None:
+    """The largest value ``reward`` can pay, over every value its terms can read (a sound interval bound of
+    each term's condition and value over the variables' domains, :mod:`symbio.compiler.ir.bounds`): a
+    constant term pays its value; ``reward = count of the dice showing six`` at most the number of dice.
+    None where a term's value has no finite upper bound."""
+    rb = _domain_bounds(model)
+    cache: dict = {}
+    terms = []  # (whether its condition may hold, must hold; its value's upper bound)
     for t in reward.terms:
-        if not isinstance(t.value, Const):
+        lo, hi = truth(bounds(t.condition, rb, cache))
+        if not hi:
+            continue  # a condition that holds nowhere pays nothing
+        value = bounds(t.value, rb, cache)
+        if isinstance(value, frozenset) or not np.isfinite(value[1]):
             return None
-        values.append(float(t.value.value))
-    if not values:
+        terms.append((bool(lo), float(value[1])))
+    if reward.mode is RewardMode.ADDITIVE:  # at most every term that may hold and pays more than nothing
+        return float(sum(v if must else max(v, 0.0) for must, v in terms))
+    if not terms:
         return 0.0
-    if reward.mode is RewardMode.ADDITIVE:  # at most every positive term at once
-        return float(sum(max(v, 0.0) for v in values))
-    return max(max(values), 0.0) if _may_match_none(reward) else max(values)
+    top = max(v for _, v in terms)
+    return max(top, 0.0) if _may_match_none(reward) else top
+
+
+def _domain_bounds(model):
+    """A variable reference's bounds (:func:`symbio.compiler.ir.bounds.bounds`): its domain's interval, or its
+    values where they are not all numbers."""
+    def of(domain):
+        if domain and all(is_numeric(x) for x in domain):
+            xs = [float(x) for x in domain]
+            return (min(xs), max(xs))
+        return frozenset(domain)
+
+    layers = {Layer.CUR: model.state_vars, Layer.NEXT: model.state_vars, Layer.INTERM: model.interm_vars,
+              Layer.ACTION: model.action_vars}
+    memo: dict = {}
+
+    def rb(ref):
+        key = (ref.layer, ref.index)
+        hit = memo.get(key)
+        if hit is None:
+            hit = memo[key] = of(layers[ref.layer][ref.index].domain)
+        return hit
+
+    return rb
 
 
 def _may_match_none(reward) -> bool:

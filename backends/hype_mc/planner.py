@@ -86,7 +86,8 @@ def value_bounds(kernel, depth: int, discount: float, max_value: float | None) -
     r_max, t_max = kernel.reward_bounds()
     if r_max is None or t_max is None:
         raise SolverError(
-            "hype: cannot bound the value from the rewards (a reward value reads the state);"
+            "hype: cannot bound the value from the rewards (a reward value has no finite bound over the"
+            " variables' domains);"
             " give the domain a maxV or pass max_value"
         )
     out = np.zeros(depth + 1)

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 from ...errors import GroundingError, LimitError, Location
 from ..ir.expr import TRUE, Arith, Cmp, Const, Expr, Layer, Neg, Ref, refs
 from ..ir.model import Action
-from .bounds import bounds, truth
+from ..ir.bounds import bounds, truth
 from .fold import ZERO, as_const_number, conjuncts, contradictory, mk_and, mk_arith, mk_cmp, mk_neg, number
 from ..mdp.simplify import substitute
 from ..ir.values import format_value, is_numeric

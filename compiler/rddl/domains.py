@@ -28,7 +28,7 @@ from ...errors import GroundingError, Location
 from . import ast as A
 from ..ir.expr import Cmp, Expr, Layer, Ref, refs
 from ..ir.values import Value
-from .bounds import bounds
+from ..ir.bounds import bounds
 from .cpfs import Cpfs
 from .fold import as_const_number, conjuncts, evaluate
 from .ground import PRIMITIVE, GroundFluent, Universe

@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import math
 
-from ..ir.expr import And, Arith, Call, Cmp, Const, Defined, Expr, Ite, Neg, Not, Or, Ref
-from ..ir.values import is_numeric
+from .expr import And, Arith, Call, Cmp, Const, Defined, Expr, Ite, Neg, Not, Or, Ref
+from .values import is_numeric
 
 INF = math.inf
 UNKNOWN_BOOL = (0, 1)
