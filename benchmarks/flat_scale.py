@@ -7,10 +7,12 @@ Prints the enumeration time (``build_flat``, median of several runs), the
 flat model's size and the builder's peak memory above the resident set
 before it (the kernel's peak-RSS counter is reset first, Linux only).
 
-``--kernel numba|numpy|vm|off`` picks the evaluation (default numba: the
-compiled kernel of ``compiler/mdp/kernel``; its compile time, or the time to
-load it from numba's cache, is printed apart, and the interpreter's time of
-one run beside it; the flat models are checked equal array for array).
+``--kernel vm|numba|numpy|off`` picks the evaluation (default vm, the
+builder's own default where the evaluator is compiled on the machine: the
+table-driven kernel of ``compiler/mdp/kernel``; numba, the model's own
+compiled code; its translation, or compile time, or the time to load it
+from numba's cache, is printed apart, and the interpreter's time of one run
+beside it; the flat models are checked equal array for array).
 
 ``--mission``: instead, the shipped mission case studies (``mission.pl`` with
 each of its 7 scenarios): milliseconds of ``build_flat`` per scenario
@@ -53,7 +55,7 @@ def main() -> None:
     ap.add_argument("--height", type=int, default=20)
     ap.add_argument("--battery", type=int, default=10)
     ap.add_argument("--runs", type=int, default=5)
-    ap.add_argument("--kernel", choices=("numba", "numpy", "vm", "off"), default="numba")
+    ap.add_argument("--kernel", choices=("vm", "numba", "numpy", "off"), default="vm")
     ap.add_argument("--ippc", action="store_true", help="states/s on IPPC 2011 instances instead")
     ap.add_argument("--mission", action="store_true", help="the mission case studies' builds instead")
     ap.add_argument("--budget", type=float, default=30.0, help="--ippc: CPU seconds an instance may take")
