@@ -28,6 +28,7 @@ import numpy as np
 
 from ..ir.model import Model
 from ...errors import SolverError, UsageError
+from . import flatten
 from .kernel import flat_default, kernel_for
 from .sampler import FactoredSampler
 
@@ -150,9 +151,7 @@ class Simulator:
                 self.sampler.attach_kernel(compiled)
 
     def _maybe_switch(self) -> None:
-        from .flatten import VM_LOAD_AFTER_S
-
-        if time.process_time() - self._started > VM_LOAD_AFTER_S:
+        if time.process_time() - self._started > flatten.VM_LOAD_AFTER_S:  # (the builder's rule, read at the call)
             self._switch = ""
             compiled = kernel_for(self.model, "vm", tables=self.sampler.tables)
             if compiled is not None:
