@@ -63,6 +63,11 @@ class Decision:
         return out
 
 
+# successor branches a second a probe of the flat builder is given CPU time for (Problem.flat_model's ``work``): the
+# interpreter's pace on a busy machine (0.6-1.2 million here; the table-driven kernel's is ten times that)
+PROBE_RATE = 500_000
+
+
 class Problem:
     """A model plus what backends derive from it, built once, on demand.
 
@@ -78,13 +83,21 @@ class Problem:
         self._flat: FlatModel | None = None
         self._too_big_at: int | None = None  # the smallest limit the enumeration went past
 
-    def flat_model(self, limit: int | None = None) -> FlatModel:
-        """The enumerated flat model, or a LimitError past ``min(limit, max_states)`` states."""
+    def flat_model(self, limit: int | None = None, work: int | None = None, seconds: float | None = None) -> FlatModel:
+        """The enumerated flat model, or a LimitError past ``min(limit, max_states)`` states.
+
+        ``work``: a probe, which also stops (a LimitError) past that many successor branches or after
+        ``seconds`` of CPU (default: what the builder takes for them at :data:`PROBE_RATE` branches a
+        second); its failure is not remembered (a later call without a probe enumerates)."""
         if self._flat is not None:
             return self._flat
         limit = self.max_states if limit is None else min(limit, self.max_states)
         if self._too_big_at is not None and limit <= self._too_big_at:
             raise LimitError(f"more than {self._too_big_at} reachable states (raise --max-states)")
+        if work is not None:
+            self._flat = build_flat(self.model, limit, self.timings, max_transitions=work,
+                                    budget_s=work / PROBE_RATE if seconds is None else seconds)
+            return self._flat
         try:
             self._flat = build_flat(self.model, limit, self.timings)
         except LimitError:

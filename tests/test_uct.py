@@ -372,3 +372,35 @@ def test_a_model_without_state_variables_is_planned_on(runner, backend):
     want, got = json.loads(vi.stdout), json.loads(res.stdout)
     assert got["action"] == want["action"] == "wait"
     assert got["value"] == pytest.approx(want["value"], abs=1e-6)
+
+
+def mostly_still(n: int = 24):
+    """n boolean switches of which ``flip`` toggles only the first: 2^n states in the product of the domains,
+    2 reachable (as IPPC 2014 TriangleTireworld 3: 2,740 reachable among 2^31)."""
+    from symbio.compiler.ir.expr import TRUE, Const, Layer, Not, Ref, eq
+    from symbio.compiler.ir.model import (CPD, Action, Categorical, Default, DefaultKind, Model, Outcome, Reward,
+                                          RewardMode, RewardTerm, Rule, Variable, VarType)
+
+    first, act = Ref(Layer.CUR, 0), Ref(Layer.ACTION, 0)
+    toggle = CPD((Rule(eq(act, "flip"), Categorical((Outcome(Const(1.0), Not(first)),))),),
+                 Default(DefaultKind.PERSIST, generated=True))
+    still = CPD((), Default(DefaultKind.PERSIST, generated=True))
+    return Model(
+        name="mostly-still", language="ir",
+        state_vars=tuple(Variable(f"s{i}", (False, True), VarType.BOOL) for i in range(n)),
+        action_vars=(Variable("action", ("flip", "stay"), VarType.ENUM),),
+        actions=(Action("flip", (0,), TRUE), Action("stay", (1,), TRUE)),
+        next_cpds=(toggle,) + (still,) * (n - 1),
+        reward=Reward(RewardMode.ADDITIVE, (RewardTerm(first, Const(1.0)),)),
+        initial=(InitialState(1.0, (False,) * n),), discount=1.0, horizon=4)
+
+
+def test_a_model_whose_domains_overstate_its_states_plans_on_the_flat_model():
+    """The estimate of the enumeration's work (the product of the domains, capped at flat_limit, times the
+    actions) is past a 0.1 s deadline's budget; the probe enumerates the 2 reachable states in a quarter of
+    it, and the decision plans on the exact flat model."""
+    model = mostly_still()
+    d = UctBackend().solve(Problem(model), uct(deadline=0.1, seed=0))
+    assert d.extra["mode"] == "flat" and d.states == 2
+    exact = get_backend("vi").solve(Problem(model), SolveSettings())
+    assert d.action == exact.action == "flip" and d.value == pytest.approx(exact.value) == 3.0

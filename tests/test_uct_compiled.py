@@ -178,8 +178,9 @@ def test_a_deadline_of_10_ms_is_kept_with_thousands_of_trials():
 
 
 def test_prepare_builds_the_flat_world_a_deadline_alone_would_not_and_new_backends_share_it(monkeypatch):
-    """CrossingTraffic 2 under 0.1 s: a one-off decision plans on the factored sampler (the enumeration
-    would not fit its deadline); prepare(), untimed, builds the flat model, which the next session reuses."""
+    """CrossingTraffic 2 under 0.01 s: a one-off decision plans on the factored sampler (the enumeration
+    would not fit its deadline, nor in the quarter of it the probe may take); prepare(), untimed, builds the
+    flat model, which the next session reuses."""
     from test_rddl_corpus import instance
     from symbio.compiler import compile_file
 
@@ -187,7 +188,7 @@ def test_prepare_builds_the_flat_world_a_deadline_alone_would_not_and_new_backen
 
     monkeypatch.setattr(uct_backend, "_LAST_FLAT", [None])   # no flat world from an earlier test
     model = compile_file(*instance("IPPC2011/CrossingTraffic", 2)).model
-    settings = uct(deadline=0.1, seed=0)
+    settings = uct(deadline=0.01, seed=0)
     assert UctBackend().solve(Problem(model), settings).extra["mode"] == "factored"
     first = UctBackend()
     first.prepare(Problem(model), settings)

@@ -59,6 +59,14 @@ __all__ = ["UctBackend", "UctOptions", "Search", "FlatWorld", "FactoredWorld", "
 KERNEL_LOAD_S = 5.0  # a decision under a shorter deadline does not load the search kernel (about 1 s); warm_up() does
 FINISH_S = 2e-4  # of a deadline, kept for building the answer
 FLAT_RATE = 1_000_000  # successor branches the flat builder enumerates a second (0.6-1.2 million here)
+# where the estimate of the enumeration's work is past the budget, the builder is tried within this many branches
+# (an untimed world: a session's, or a decision without a deadline; about a second of CPU at most) or this
+# share of a deadline's budget: IPPC 2014 TriangleTireworld 3 has 2,740 reachable states among 2^31 (0.86
+# million branches), and its flat model's determinisation finds the goal where the factored one, searched
+# within heuristic_states pairs of its 242 actions, sees two steps
+PROBE_WORK = 2_000_000
+PROBE_SHARE = 0.25
+PROBE_LEVELS = 8  # ... and only where the initial states' branches are at most this share of it
 # the options a kept tree does not depend on (the rest: a new search)
 _SEARCH_FREE = ("trials", "deadline", "exploration", "reuse")
 _WORLD_KEYS = ("uct_model", "samples", "max_samples", "exact_outcomes", "flat_work", "flat_limit")
@@ -279,7 +287,11 @@ def _world(problem: Problem, params: UctOptions, deadline: float | None):
     have more than 256 branches). Within ``flat_work`` -- and, under a
     deadline of T seconds, within ``T * FLAT_RATE``, what the enumeration
     manages in the deadline -- the flat model is built (its enumeration is
-    the session's first decision's cost); past it, or past ``flat_limit``
+    the session's first decision's cost). Past it the builder is tried all
+    the same, stopped after ``PROBE_WORK`` branches (a world without a
+    deadline: a session's, prepared before its first decision) or
+    ``PROBE_SHARE`` of the deadline's: the product of the domains can be far
+    above the reachable states. Where that stops, or past ``flat_limit``
     states, the factored sampler is used.
     """
     model = problem.model
@@ -291,9 +303,20 @@ def _world(problem: Problem, params: UctOptions, deadline: float | None):
     if params.uct_model == "auto":
         states = _states_bound(model, params.flat_limit)
         budget = params.flat_work if deadline is None else min(params.flat_work, deadline * FLAT_RATE)
-        if states * len(model.actions) * _mean_branching(sampler, model) <= budget:
+        per_state = len(model.actions) * _mean_branching(sampler, model)
+        probe = min(budget, PROBE_WORK) if deadline is None else budget * PROBE_SHARE
+        if states * per_state <= budget:
             try:
                 return FlatWorld(problem.flat_model(states))
+            except LimitError:
+                pass
+        elif per_state * len(sampler.init_rows) * PROBE_LEVELS <= probe:
+            # past the budget by the product of the domains, not by a state's branches: the reachable
+            # states may be far fewer (the probe's checks come between the builder's batches, so a state
+            # whose branches alone are past it is not tried)
+            try:
+                return FlatWorld(problem.flat_model(params.flat_limit, work=max(int(probe), 1),
+                                                    seconds=None if deadline is None else deadline * PROBE_SHARE))
             except LimitError:
                 pass
     return FactoredWorld(model, params.samples, params.max_samples, params.exact_outcomes, sampler=sampler,
