@@ -27,8 +27,7 @@ import weakref
 
 import numpy as np
 
-from ...compiler.ir.bounds import bounds, truth
-from ...compiler.ir.values import is_numeric
+from ...compiler.ir.bounds import bounds, ref_bounds_for, truth
 from ...compiler.mdp.evaluate import full, runs
 from ...compiler.ir.expr import Layer, refs
 from ...compiler.mdp.flatten import FlatModel
@@ -588,26 +587,10 @@ def _bound(reward, model) -> float | None:
 
 
 def _domain_bounds(model):
-    """A variable reference's bounds (:func:`symbio.compiler.ir.bounds.bounds`): its domain's interval, or its
-    values where they are not all numbers."""
-    def of(domain):
-        if domain and all(is_numeric(x) for x in domain):
-            xs = [float(x) for x in domain]
-            return (min(xs), max(xs))
-        return frozenset(domain)
-
+    """A variable reference's bounds over its domain (:func:`symbio.compiler.ir.bounds.ref_bounds_for`)."""
     layers = {Layer.CUR: model.state_vars, Layer.NEXT: model.state_vars, Layer.INTERM: model.interm_vars,
               Layer.ACTION: model.action_vars}
-    memo: dict = {}
-
-    def rb(ref):
-        key = (ref.layer, ref.index)
-        hit = memo.get(key)
-        if hit is None:
-            hit = memo[key] = of(layers[ref.layer][ref.index].domain)
-        return hit
-
-    return rb
+    return ref_bounds_for(lambda ref: layers[ref.layer][ref.index].domain)
 
 
 def _may_match_none(reward) -> bool:

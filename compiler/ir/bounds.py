@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 
-from .expr import And, Arith, Call, Cmp, Const, Defined, Expr, Ite, Neg, Not, Or, Ref
+from .expr import And, Arith, Call, Cmp, Const, Defined, Expr, Ite, Layer, Neg, Not, Or, Ref
 from .values import is_numeric
 
 INF = math.inf
@@ -40,6 +40,30 @@ def bounds(e: Expr, ref_bounds, cache: dict | None = None):
     if cache is not None:
         cache[e] = out
     return out
+
+
+def ref_bounds_for(domains):
+    """``ref -> bounds`` given ``domains(ref)``, the values a variable takes: their interval where they are all
+    numbers (or booleans), else the set of them; unbounded for an empty domain. A next-state reference shares
+    its current-state variable's entry."""
+    cache: dict = {}
+
+    def rb(ref: Ref):
+        key = (ref.layer if ref.layer is not Layer.NEXT else Layer.CUR, ref.index)
+        hit = cache.get(key)
+        if hit is None:
+            dom = domains(ref)
+            if dom and all(is_numeric(v) for v in dom):
+                nums = [float(v) for v in dom]
+                hit = (min(nums), max(nums))
+            elif not dom:
+                hit = (-INF, INF)
+            else:
+                hit = frozenset(dom)
+            cache[key] = hit
+        return hit
+
+    return rb
 
 
 def _bounds(e, rb, cache):

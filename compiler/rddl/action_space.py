@@ -16,7 +16,8 @@ from ...errors import GroundingError
 from . import ast as A
 from ..ir.expr import Layer, Ref
 from ..ir.model import Action
-from .actions import ActionVar, JointActions, state_bounds_for
+from ..ir.bounds import ref_bounds_for
+from .actions import ActionVar, JointActions
 from .domains import Domains
 from .ground import Universe
 from .order import Order
@@ -47,7 +48,7 @@ def action_space(instance: A.InstanceAST, u: Universe, domains: Domains, order: 
         return domains.interm[ref.index]
 
     enumerator = JointActions(avars, list(domains.preconditions), instance.max_nondef_actions, max_joint_actions,
-                              state_bounds_for(domain_of), f"instance {instance.name}", instance.location)
+                              ref_bounds_for(domain_of), f"instance {instance.name}", instance.location)
     joint = tuple(dataclasses.replace(a, precondition=order.renumber(a.precondition), source=instance.location)
                   for a in enumerator.enumerate())
     return Actions(tuple(avars), joint)

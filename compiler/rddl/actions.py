@@ -409,25 +409,3 @@ class _Assignment:
     def __getitem__(self, i: int) -> int:
         k = self.chosen.get(i)
         return self.defaults[i] if k is None else k
-
-
-def state_bounds_for(domains):
-    """``ref -> bounds`` given ``domains(ref)``, the values a state or intermediate variable takes."""
-    cache: dict = {}
-
-    def rb(ref: Ref):
-        key = (ref.layer if ref.layer is not Layer.NEXT else Layer.CUR, ref.index)
-        hit = cache.get(key)
-        if hit is None:
-            dom = domains(ref)
-            nums = [_numeric(v) for v in dom]
-            if dom and all(x is not None for x in nums):
-                hit = (min(nums), max(nums))
-            elif not dom:
-                hit = (-math.inf, math.inf)
-            else:
-                hit = frozenset(dom)
-            cache[key] = hit
-        return hit
-
-    return rb
