@@ -129,10 +129,18 @@ def _end_on_signal(signum, frame):
 
 def _interrupt(signum, frame):
     global _interrupted
-    if _interrupted:  # a second Ctrl-C: the first one's unwinding is taking too long
+    if _interrupted or _in_callback(frame):
+        # a second Ctrl-C (the first one's unwinding is taking too long), or one that lands in llvmlite's
+        # Python code, which numba's compiler calls back into from C: an exception raised there is "ignored"
+        # with a traceback on stderr and the command goes on, so the process ends at once instead
         end(130, _LINES[signum])
     _interrupted = True
     raise KeyboardInterrupt
+
+
+def _in_callback(frame) -> bool:
+    """Whether the interrupted code is llvmlite's (its object-cache notifications are ctypes callbacks)."""
+    return frame is not None and f"{os.sep}llvmlite{os.sep}" in frame.f_code.co_filename
 
 
 class temp_file:  # noqa: N801 - used as a function: `with temp_file(path):`

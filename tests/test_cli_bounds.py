@@ -474,3 +474,26 @@ def test_an_include_that_is_not_a_regular_file_is_an_error_at_the_directive(tmp_
     main.write_text(":- include('world.pl').\n")
     done = run("compile", str(main), timeout=30)
     assert done.returncode == 3 and f"{main}:1:4: parse error: include" in done.stderr, done.stderr
+
+
+def test_sigint_inside_llvmlites_callback_ends_the_process_at_once(monkeypatch):
+    """A KeyboardInterrupt raised in llvmlite's Python code, which numba's compiler calls back into from C,
+    would be printed as an ignored exception with its traceback while the command went on (CI met it once,
+    0.6 s into a HYPE solve); there the handler ends the process (exit 130, one line) instead."""
+    import types
+
+    from symbio import interrupts
+
+    ended = []
+    monkeypatch.setattr(interrupts, "end", lambda code, line=None: ended.append((code, line)))
+    monkeypatch.setattr(interrupts, "_interrupted", False)
+    code = types.SimpleNamespace(co_filename=os.path.join("site-packages", "llvmlite", "binding", "executionengine.py"))
+    with pytest.raises(KeyboardInterrupt):  # (end is stubbed: the real one does not return)
+        interrupts._interrupt(signal.SIGINT, types.SimpleNamespace(f_code=code))
+    assert ended == [(130, b"interrupted\n")]
+    ended.clear()
+    monkeypatch.setattr(interrupts, "_interrupted", False)
+    elsewhere = types.SimpleNamespace(f_code=types.SimpleNamespace(co_filename=interrupts.__file__))
+    with pytest.raises(KeyboardInterrupt):
+        interrupts._interrupt(signal.SIGINT, elsewhere)
+    assert ended == []
