@@ -345,6 +345,39 @@ def test_random_models_agree(seed, engine):
     check_steps(model, engine, all_rows(model), seed)
 
 
+def action_gated(model: Model, seed: int) -> Model:
+    """``model`` with every rule's condition c behind action tests, as RDDL's ``if (move-east ^ x) | (move-west
+    ^ y)`` grounds: an ``or`` of ``and``s whose action conjuncts each action's own lists decide (one that
+    holds: left out; an operand that cannot: dropped; an operand of the action test alone: the or holds)."""
+    from dataclasses import replace
+
+    rng = np.random.default_rng(seed)
+    label = lambda: LABELS[int(rng.integers(len(LABELS)))]  # noqa: E731
+    forms = (
+        lambda c: Or((And((eq(ACT, label()), c)), And((eq(ACT, label()), Not(c))))),
+        lambda c: Or((And((eq(ACT, label()), c)), eq(ACT, label()))),
+        lambda c: Or((And((eq(ACT, label()),)), And((Not(eq(ACT, label())), c)))),
+        lambda c: Or((And((Not(eq(ACT, label())), c, eq(B, True))), And((eq(ACT, label()), eq(X, 2))), c)),
+    )
+
+    def gate(cpd):
+        rules = tuple(replace(r, condition=forms[int(rng.integers(len(forms)))](r.condition)) for r in cpd.rules)
+        return replace(cpd, rules=rules)
+
+    return replace(model, name=model.name + "-gated", next_cpds=tuple(gate(c) for c in model.next_cpds),
+                   interm_cpds=tuple(gate(c) for c in model.interm_cpds))
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+@pytest.mark.parametrize("seed", range(12))
+def test_action_gated_conditions_agree(seed, engine):
+    """Each action's own decision lists with the action tests of an ``or`` decided give the interpreter's
+    flat model and steps (the table-driven kernel's single-state, row and enumeration entries read them)."""
+    model = action_gated(random_factored(seed), seed)
+    check_flat(model, engine)
+    check_steps(model, engine, all_rows(model), seed)
+
+
 @pytest.mark.skipif(not available(), reason="numba is not installed")
 @pytest.mark.parametrize("model", [random_factored(1000)], ids=["random"])
 def test_numba_target_agrees(model):

@@ -30,8 +30,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...ir.expr import And, Arith, Call, Cmp, Const, Defined, Expr, Ite, Layer, Neg, Not, Or, Ref, refs
-from ...ir.model import CPD, UNDEF, DefaultKind, Model, Reward, RewardMode
+from ...ir.expr import TRUE, And, Arith, Call, Cmp, Const, Defined, Expr, Ite, Layer, Neg, Not, Or, Ref, refs
+from ...ir.model import CPD, UNDEF, DefaultKind, Model, Reward, RewardMode, Rule
 from ...ir.values import is_numeric
 from ..evaluate import BOOL, NUM, SYM, Tables
 from ..program import specialize_reward
@@ -67,7 +67,9 @@ KIND_CODES = {BOOL: 0, NUM: 1, SYM: 2}
 
 # the header of I
 (H_NS, H_NI, H_NA, H_NACT, H_K, H_STACK, H_EXPRS, H_CPDS, H_PRE, H_TERM, H_REW, H_TREW, H_NVALS,
- H_ASSIGN) = range(14)  # H_ASSIGN: where the actions' value rows start (the single-state entry appends them)
+ H_ASSIGN, H_SPEC) = range(15)  # H_ASSIGN: where the actions' value rows start (the single-state entry appends them)
+# H_SPEC: ``translate(per_action=True)``'s tables only (else 0): where each action's reward offset sits in I,
+# so that a step under a known action reads that action's own decision lists and reward
 HEADER = 16
 
 # a rule: condition, kind, outcome count, outcome offset, the condition's test (:meth:`_Writer.test`); an
@@ -700,11 +702,12 @@ def translate(model: Model, tables: Tables | None = None, columns: bool = False,
             of_action = []
             for a in range(nact):
                 keep = tuple(i for i, m in enumerate(masks) if m >> a & 1)
-                hit = written.get(keep)
+                mine = tuple(action_tests.narrow(cpd.rules[i], a) for i in keep)
+                key = tuple(map(id, mine))  # (narrow's rules live as long as action_tests)
+                hit = written.get(key)
                 if hit is None:
                     got = frozenset().union(*(reads_of[i] for i in keep))
-                    hit = written[keep] = (write(CPD(tuple(cpd.rules[i] for i in keep), cpd.default), t, index, True, pos),
-                                           got)
+                    hit = written[key] = (write(CPD(mine, cpd.default), t, index, True, pos), got)
                 of_action.append(hit)
             per_pos.append(of_action)
         deps = []
@@ -762,7 +765,8 @@ def translate(model: Model, tables: Tables | None = None, columns: bool = False,
     pre_off = outs_off + len(outs)
     rew_off = pre_off + len(pre)
     trew_off = rew_off + len(rew)
-    size = trew_off + len(trew)
+    spec_off = trew_off + len(trew)
+    size = spec_off + (nact if per_action else 0)
     I = np.zeros(size, dtype=np.int64)
     I[H_NS], I[H_NI], I[H_NA], I[H_NACT] = ns, ni, na, nact
     I[H_K], I[H_STACK] = K, (w.depth if columns else w.longest) + 1
@@ -806,7 +810,10 @@ def translate(model: Model, tables: Tables | None = None, columns: bool = False,
     I[outs_off:pre_off] = out_arr
     I[pre_off:rew_off] = pre
     I[rew_off:trew_off] = rew
-    I[trew_off:size] = trew
+    I[trew_off:spec_off] = trew
+    if per_action:
+        I[H_SPEC] = spec_off
+        I[spec_off:size] = reward_at + rew_off
     F = np.array(w.F if w.F else [0.0], dtype=np.float64)
     branch = ((False,) * nact if not _reads_branches(model.reward)  # (no action's terms can, then)
               else tuple(_reads_branches(specialize_reward(model.reward, a.assignment, doms)) for a in model.actions))
@@ -832,6 +839,60 @@ class _ActionTests:
         self.memo: dict[int, tuple[Expr, int]] = {}
         self.literals: dict[int, tuple[Expr, int | None]] = {}
         self.exacts: dict[int, tuple[Expr, int | None]] = {}
+        self.plans: dict[int, tuple] = {}  # :meth:`narrow`'s, per condition
+        self.narrowed: dict[tuple, tuple[Rule, Rule]] = {}
+
+    def narrow(self, rule: Rule, a: int) -> Rule:
+        """``rule`` under action ``a`` with the action tests of its top-level ``or`` decided: an operand that
+        cannot hold under ``a`` left out, and of an ``and`` operand the conjuncts of action variables that
+        hold under it (``or(and(move-east, x), and(move-west, y))`` is ``x`` under move-east: one variable
+        test where the action's list would evaluate the whole). The same rule where nothing is left out;
+        one rule per outcome of those tests, which the actions alike share (so do their lists). Its value
+        under ``a`` is the original's (its operands are pure where the masks say they cannot hold)."""
+        cond = rule.condition
+        if not isinstance(cond, Or):
+            return rule
+        plan = self.plans.get(id(cond))
+        if plan is None or plan[0] is not cond:
+            ops = []
+            for x in cond.args:
+                conj = [(y, self.exact(y)) for y in x.args] if isinstance(x, And) else None
+                ops.append((x, self.mask(x), conj))
+            plan = self.plans[id(cond)] = (cond, ops)
+        ops = plan[1]
+        sig = []
+        for x, m, conj in ops:
+            sig.append(m >> a & 1)
+            if conj is not None and m >> a & 1:
+                sig.extend(e >> a & 1 for _, e in conj if e is not None)
+        key = (id(rule), tuple(sig))
+        hit = self.narrowed.get(key)
+        if hit is not None and hit[0] is rule:
+            return hit[1]
+        args: list[Expr] = []
+        new = None
+        for x, m, conj in ops:
+            if not m >> a & 1:
+                continue
+            if conj is None:
+                args.append(x)
+                continue
+            kept = tuple(y for y, e in conj if e is None or not e >> a & 1)
+            if len(kept) == len(x.args):
+                args.append(x)
+            elif not kept:  # this operand holds under a: so does the or
+                new = TRUE
+                break
+            else:
+                args.append(kept[0] if len(kept) == 1 else And(kept))
+        if new is None and len(args) == len(cond.args) and all(y is x for y, (x, _, _) in zip(args, ops)):
+            got = rule
+        else:
+            if new is None:
+                new = args[0] if len(args) == 1 else Or(tuple(args)) if args else cond  # (no operand: masked out)
+            got = Rule(new, rule.dist, rule.source)
+        self.narrowed[key] = (rule, got)
+        return got
 
     def mask(self, cond: Expr) -> int:
         hit = self.memo.get(id(cond))

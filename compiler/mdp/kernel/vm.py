@@ -736,7 +736,7 @@ _hot = numba.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
 _hot_inline = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always", _nrt=False)
 
 H_NS, H_NI, H_NA, H_EXPRS, H_CPDS, H_PRE, H_TERM, H_REW, H_TREW, H_NVALS = {H_NS}, {H_NI}, {H_NA}, {H_EXPRS}, {H_CPDS}, {H_PRE}, {H_TERM}, {H_REW}, {H_TREW}, {H_NVALS}
-H_ASSIGN = {H_ASSIGN}
+H_ASSIGN, H_SPEC = {H_ASSIGN}, {H_SPEC}
 DEFAULT = {DEFAULT}
 
 
@@ -1148,6 +1148,29 @@ def _decide(I, F, vals, u, ok, op, st, likely):
     return True, _reward(I, F, I[H_REW], vals, st)
 
 
+@_hot
+def _decide_at(I, F, vals, u, ok, op, st, a, likely):
+    """_decide under action a (its values set in vals): on that action's own decision lists and reward where
+    the tables hold them (``translate(per_action=True)``: the rules its action tests rule out dropped, the
+    others' tests of it left out, each list indexed by a variable), else on the model's; (ok, reward)."""
+    spec = I[H_SPEC]
+    if spec == 0:
+        return _decide(I, F, vals, u, ok, op, st, likely)
+    ns = I[H_NS]
+    nv = I[H_NI] + ns
+    for j in range(ns, ns + nv):
+        vals[j] = 0
+    base = (a + 1) * nv
+    for pos in range(nv):
+        c = _xdist(I, F, base + pos, vals, ok, op, st)
+        if c >= DEFAULT:
+            c -= DEFAULT
+        if c <= 0:
+            return False, 0.0
+        vals[ns + pos] = _pick_likely(ok, op, c) if likely else _pick(ok, op, c, u[pos])
+    return True, _reward(I, F, I[spec + a], vals, st)
+
+
 @_hot_inline
 def _set_row(I, vals, cur, act):
     ns = I[H_NS]
@@ -1210,7 +1233,7 @@ def likely_rows(I, F, K, S, states, actions, assign, nxt_out, rew_out):
     st = np.empty(S)
     for r in range(states.shape[0]):
         _set_row(I, vals, states[r], assign[actions[r]])
-        good, rew = _decide(I, F, vals, op, ok, op, st, True)  # (no draws: op stands in for u)
+        good, rew = _decide_at(I, F, vals, op, ok, op, st, actions[r], True)  # (no draws: op stands in for u)
         if not good:
             return r
         for j in range(ns):
@@ -1432,7 +1455,7 @@ def step_rows(I, F, K, S, states, actions, assign, u, nxt_out, itm_out, rew_out)
         for pos in range(ns + ni):
             ur[pos] = u[pos, r]
         _set_row(I, vals, states[r], assign[actions[r]])
-        good, rew = _step(I, F, vals, ur, ok, op, st)
+        good, rew = _decide_at(I, F, vals, ur, ok, op, st, actions[r], False)
         if not good:
             return r
         for j in range(ni):
@@ -1460,10 +1483,19 @@ def _applicable(I, F, vals, out, st):
 
 @_jit
 def step_action(I, F, cur, a, u, W, FW):
-    """step_one with action a's values read from I (rows appended at I[H_ASSIGN])."""
+    """step_one with action a's values read from I (rows appended at I[H_ASSIGN]), on its own decision lists
+    where the tables hold them (_decide_at)."""
     w = I[H_NA] + 1
     off = I[H_ASSIGN] + a * w
-    return step_one(I, F, cur, I[off:off + w], u, W, FW)
+    nvals = I[H_NVALS]
+    k = (W.size - nvals)
+    vals = W[:nvals]
+    _set_row(I, vals, cur, I[off:off + w])
+    good, r = _decide_at(I, F, vals, u, W[nvals:], FW[:k], FW[k:FW.size - 1], a, False)
+    if not good:
+        return -1
+    FW[FW.size - 1] = r
+    return 0
 
 
 @_jit
