@@ -18,10 +18,13 @@ instances 5 and 10 (``--domains`` picks), under a uniformly random policy:
   code loaded from its cache when warm; the first compile of a model is
   printed apart, once) against jax's environment creation, compilation and
   first jitted call;
-* single-state stepping: symbio's one-state entry (``Kernel.step1_random``: a
-  uniformly random applicable action chosen and stepped in one call, the
-  uniforms drawn by the loop each step) beside pyRDDLGym's ``RDDLEnv.step`` with its
-  ``RandomAgent``.
+* single-state stepping: symbio's one-state entry (``Kernel.random_walk``: a
+  uniformly random applicable action chosen and stepped in one call, its
+  uniforms drawn in the call from numpy's PCG64 stream, the numbers
+  ``step1_random(state, rng.random(), rng.random(n))`` would be handed)
+  beside pyRDDLGym's ``RDDLEnv.step`` with its ``RandomAgent`` (which draws
+  its own as well); ``--draws loop`` draws them in the loop instead (two
+  numpy calls a step).
 
 Each figure is the median of ``--runs`` runs (2 shared cores: noisy; symbio's
 and jax's batched runs alternate, so a change of load falls on both). The
@@ -55,7 +58,8 @@ def corpus_files(domain: str, number: int) -> tuple[str, str]:
     return os.path.join(base, "domain.rddl"), os.path.join(base, f"instance{number}.rddl")
 
 
-def ours(dom: str, inst: str, runs: int, batch: int, horizon: int, seed: int, engine: str, single_steps: int):
+def ours(dom: str, inst: str, runs: int, batch: int, horizon: int, seed: int, engine: str, single_steps: int,
+         draws: str = "kernel"):
     """(first compile s, compile s, one batched run: r -> steps/s, single-state steps/s, the batch's mean, model)."""
     from symbio.compiler import compile_file
     from symbio.compiler.mdp.kernel import kernel_for
@@ -100,11 +104,19 @@ def ours(dom: str, inst: str, runs: int, batch: int, horizon: int, seed: int, en
         for _ in range(runs):
             state = init.copy()
             t0 = time.perf_counter()
-            for t in range(single_steps):
-                if t % horizon == 0:
-                    state = init.copy()
-                nxt, _, _a = kernel.step1_random(state, rng.random(), rng.random(nv))
-                state = nxt.copy()
+            if draws == "loop":
+                for t in range(single_steps):
+                    if t % horizon == 0:
+                        state = init.copy()
+                    nxt, _, _a = kernel.step1_random(state, rng.random(), rng.random(nv))
+                    state = nxt.copy()
+            else:
+                with kernel.random_walk(rng) as walk:
+                    for t in range(single_steps):
+                        if t % horizon == 0:
+                            state = init.copy()
+                        nxt, _, _a = walk.step(state)
+                        state = nxt.copy()
             single.append(single_steps / (time.perf_counter() - t0))
         single = statistics.median(single)
     return first, statistics.median(compile_times), one_run, single, means, model
@@ -189,6 +201,8 @@ def main():
     parser.add_argument("--batch", type=int, default=2000, help="episodes simulated at once (both)")
     parser.add_argument("--horizon", type=int, default=40)
     parser.add_argument("--single-steps", type=int, default=20000, help="symbio's single-state steps per run")
+    parser.add_argument("--draws", choices=("kernel", "loop"), default="kernel",
+                        help="single-state steps' uniforms: drawn in the kernel's call, or by the loop (numpy)")
     parser.add_argument("--gym-steps", type=int, default=2000, help="pyRDDLGym: steps per run")
     parser.add_argument("--kernel", choices=("numba", "numpy", "vm", "off"), default="vm",
                         help="vm (default): the table-driven kernel, the simulator's own default where it is compiled"
@@ -211,7 +225,8 @@ def main():
         for number in map(int, args.instances.split(",")):
             dom, inst = corpus_files(domain, number)
             first, c_ours, run_ours, single, means, model = ours(
-                dom, inst, args.runs, args.batch, args.horizon, args.seed, args.kernel, args.single_steps)
+                dom, inst, args.runs, args.batch, args.horizon, args.seed, args.kernel, args.single_steps,
+                args.draws)
             peer = jax_rollouts(dom, inst, args.batch, args.horizon, args.seed)
             # the two sides' runs alternate, so a change of the machine's load falls on both
             rates_ours, rates_jax = [], []

@@ -282,6 +282,7 @@ def check_steps(model, engine: str, states: np.ndarray, seed: int = 0):
         nxt, rew, got_a = kernel.step1_random(states[r], ua, np.ascontiguousarray(u[:, r]))
         assert got_a == a and np.array_equal(nxt, want_nxt)
         assert abs(rew - want_rew) <= 1e-12 or (np.isnan(rew) and np.isnan(want_rew))
+    check_walks(kernel, states[:5], seed)
     if kernel.engine == "vm":
         check_most_likely(kernel, sampler, states, actions)
         # HYPE's importance weights on the factored model: p(s' | s, a) of the sampled successors, and of
@@ -324,6 +325,31 @@ def check_most_likely(kernel, sampler, states, actions):
     nxt, rew = kernel.most_likely(states, actions)
     assert np.array_equal(nxt, ref[0])
     np.testing.assert_allclose(rew, ref[1], rtol=0, atol=1e-12)
+
+
+def check_walks(kernel, starts: np.ndarray, seed: int, steps: int = 12) -> None:
+    """A random walk from each start (:meth:`Kernel.random_walk`, its draws made in the call) takes
+    step1_random's steps on the uniforms ``rng.random()`` and ``rng.random(n_vars)`` draw, raises where
+    that does, and leaves the generator where those calls leave it."""
+    nv = kernel.n_vars
+    for i, start in enumerate(starts):
+        ref_rng, rng = np.random.default_rng([seed, i]), np.random.default_rng([seed, i])
+        state = want = start.copy()
+        with kernel.random_walk(rng) as walk:
+            for _ in range(steps):
+                ua, u = ref_rng.random(), ref_rng.random(nv)
+                try:
+                    want_nxt, want_rew, want_a = kernel.step1_random(want, ua, u)
+                except (KernelFallback, ValueError) as e:
+                    with pytest.raises(type(e)):
+                        walk.step(state)
+                    break
+                want = want_nxt.copy()
+                nxt, rew, a = walk.step(state)
+                assert a == want_a and np.array_equal(nxt, want)
+                assert abs(rew - want_rew) <= 1e-12 or (np.isnan(rew) and np.isnan(want_rew))
+                state = nxt.copy()
+        assert rng.bit_generator.state == ref_rng.bit_generator.state
 
 
 def all_rows(model) -> np.ndarray:

@@ -104,6 +104,52 @@ def engine() -> str | None:
     return "auto"
 
 
+class RandomWalk:
+    """A random policy's single-state steps drawing from ``rng``: :meth:`step` is
+    ``kernel.step1_random(state, rng.random(), rng.random(kernel.n_vars))`` (the same numbers, so the same
+    steps), in one compiled call a step where the kernel is table-driven and ``rng`` numpy's default
+    generator (PCG64): the draws made in the call, no numpy call a step (as a gym environment's ``step``
+    draws its own). ``rng`` stands where those calls would leave it after :meth:`close` (or the ``with``
+    block); in between, it is not advanced."""
+
+    def __init__(self, kernel: "Kernel", rng):
+        from .uniforms import pcg_key
+
+        self.kernel, self.rng = kernel, rng
+        self.key = pcg_key(rng) if kernel.engine == "vm" else None
+        if self.key is not None:
+            m = kernel.module
+            mask = np.zeros(kernel.n_actions, dtype=np.bool_)
+            self._call = partial(m.m.walk_random, m.I1, m.F)
+            self._args = (self.key, np.zeros(kernel.n_vars), mask, m.W, m.FW)
+            self._nxt, self._fw = m.nxt_view, m.FW
+
+    def step(self, state: np.ndarray) -> tuple[np.ndarray, float, int]:
+        """(successor, reward, action) of one step from ``state``; the successor is a buffer the next step
+        overwrites. Raises :class:`KernelFallback` when the step is in error, ``ValueError`` when no action
+        is applicable (the draws of the step made, as the calls would have made them)."""
+        if self.key is None:
+            return self.kernel.step1_random(state, self.rng.random(), self.rng.random(self.kernel.n_vars))
+        a = self._call(state, *self._args)
+        if a < 0:
+            if a == -2:
+                raise ValueError("no action is applicable")
+            raise KernelFallback(0)
+        return self._nxt, float(self._fw[-1]), int(a)
+
+    def close(self) -> None:
+        if self.key is not None:
+            from .uniforms import pcg_store
+
+            pcg_store(self.rng, self.key)
+
+    def __enter__(self) -> "RandomWalk":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
 class Kernel:
     """One model's compiled evaluation (rows are value indices, as :class:`~..evaluate.Batch`)."""
 
@@ -444,6 +490,11 @@ class Kernel:
                 raise ValueError("no action is applicable")
             raise KernelFallback(0)
         return nxt, float(FW[-1]), int(a)
+
+    def random_walk(self, rng) -> "RandomWalk":
+        """Single-state steps under a uniformly random applicable action drawing from ``rng``
+        (:class:`RandomWalk`)."""
+        return RandomWalk(self, rng)
 
     def random_actions(self, states: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, int]:
         """A uniformly random applicable action per row (the ``int(u[r] * count)``-th in index order) and

@@ -92,3 +92,22 @@ def _jump(k: int, inc: int) -> tuple[int, int]:
             _JUMPS.clear()
         got = _JUMPS[k, inc] = jump(k, MULTIPLIER, inc)
     return got
+
+
+def pcg_key(rng) -> np.ndarray | None:
+    """numpy's PCG64 state of ``rng`` as the evaluator's draws read it (uint64: the state, the increment
+    and the multiplier, each as (high, low)); None for another generator. :func:`pcg_store` puts it back."""
+    if not isinstance(rng, np.random.Generator) or type(rng.bit_generator) is not np.random.PCG64:
+        return None
+    state = rng.bit_generator.state["state"]
+    s, inc = state["state"], state["inc"]
+    return np.array([s >> 64, s & _LOW, inc >> 64, inc & _LOW, MULTIPLIER >> 64, MULTIPLIER & _LOW],
+                    dtype=np.uint64)
+
+
+def pcg_store(rng, key: np.ndarray) -> None:
+    """``rng`` left where the draws from :func:`pcg_key`'s ``key`` have taken its stream."""
+    bits = rng.bit_generator
+    state = bits.state
+    state["state"]["state"] = int(key[0]) << 64 | int(key[1])
+    bits.state = state
