@@ -404,3 +404,17 @@ def test_a_model_whose_domains_overstate_its_states_plans_on_the_flat_model():
     assert d.extra["mode"] == "flat" and d.states == 2
     exact = get_backend("vi").solve(Problem(model), SolveSettings())
     assert d.action == exact.action == "flip" and d.value == pytest.approx(exact.value) == 3.0
+
+
+def test_equal_actions_are_drawn_uniformly_from_the_decisions_seed():
+    """The root's best action among equals (same Q, same backups) is drawn from the decision's seed, not the
+    first in index order: where the search cannot tell the actions apart (no trial within the deadline, the
+    immediate rewards all equal, as in Traffic at 0.01 s), the first would be played at every step."""
+    from symbio.backends.uct import _best
+
+    tied = [(0, 0.0, 0), (1, 0.0, 0), (2, 1e-12, 0), (3, -1.0, 0)]
+    picks = [_best(tied, seed)[0] for seed in range(60)]
+    assert set(picks) == {0, 1, 2}  # Q within the tie tolerance: the three alike, never the worse one
+    assert [_best(tied, seed)[0] for seed in range(60)] == picks  # the same seed, the same action
+    assert _best([(0, 1.0, 3), (1, 1.0, 5), (2, 0.5, 9)], 0)[0] == 1  # equal Q: the most backups
+    assert _best([(0, 0.0, 0), (1, 0.5, 0)], 3)[0] == 1  # a better Q whatever the seed

@@ -390,6 +390,25 @@ def _root_keys(world, model):
     return keys, probs
 
 
+TIE = 1e-9  # Q values this close (relative, at least absolute) are a tie
+
+
+def _best(tried: list, seed) -> tuple:
+    """The (action, q, backups) of largest Q, then most backups; a tie among several drawn uniformly (from
+    the decision's seed: reproducible, and one step's draw unlike the next's). Not the first in index order:
+    where the search could not tell the actions apart (no trial within the deadline, the immediate rewards
+    all equal, as in Traffic at 0.01 s) that would play one action throughout, worse than the random
+    policy; a uniform draw among equals is no worse than it."""
+    top = max(q for _, q, _ in tried)
+    near = [t for t in tried if t[1] >= top - TIE * max(1.0, abs(top))]
+    most = max(b for _, _, b in near)
+    near = [t for t in near if t[2] == most]
+    if len(near) == 1:
+        return near[0]
+    rng = np.random.default_rng(None if seed is None else [seed, 0x7B])
+    return near[int(rng.integers(len(near)))]
+
+
 def _mean_reward(out) -> float:
     return sum(p * out.rewards[o] for o, p in enumerate(out.probs))
 
@@ -407,7 +426,7 @@ def _decision(model, world, root: Node, stats: dict, depth: int, discount: float
     if info.terminal:
         action, value = None, info.terminal_reward
     else:
-        action, value, _ = max(tried, key=lambda t: (t[1], t[2]))
+        action, value, _ = _best(tried, seed)
     extra = {
         "trials": stats["trials"],
         "engine": stats["engine"],
