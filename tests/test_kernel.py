@@ -404,6 +404,37 @@ def test_action_gated_conditions_agree(seed, engine):
     check_steps(model, engine, all_rows(model), seed)
 
 
+def bool_set_to_tests(model: Model, seed: int) -> Model:
+    """``model`` with b's rules setting it to a test of the state (``KronDelta(x == 2 ^ c != r)``, one
+    variable's value, a test of y, which may be undefined): each action's lists hold such a rule as two
+    constant rules where its variables are always defined, and evaluate it where one may not be."""
+    from dataclasses import replace
+
+    rng = np.random.default_rng(seed)
+    values = (
+        And((eq(X, 2), Not(eq(C, "r")))), B, Not(eq(X, 0)), And((eq(Y, 1), eq(B, True))), eq(C, "g"),
+        And((Not(B), eq(X, 1), eq(C, "u"))),
+    )
+
+    def is_(v):
+        return Categorical((Outcome(Const(1.0), v),))
+
+    cpd = model.next_cpds[1]
+    rules = tuple(replace(r, dist=is_(values[int(rng.integers(len(values)))])) if rng.random() < 0.7 else r
+                  for r in cpd.rules)
+    rules += (Rule(TRUE, is_(values[int(rng.integers(len(values)))])),)
+    return replace(model, name=model.name + "-tests", next_cpds=(model.next_cpds[0], replace(cpd, rules=rules))
+                   + model.next_cpds[2:])
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+@pytest.mark.parametrize("seed", range(12))
+def test_a_variable_set_to_a_test_of_the_state_agrees(seed, engine):
+    model = bool_set_to_tests(random_factored(seed), seed)
+    check_flat(model, engine)
+    check_steps(model, engine, all_rows(model), seed)
+
+
 @pytest.mark.skipif(not available(), reason="numba is not installed")
 @pytest.mark.parametrize("model", [random_factored(1000)], ids=["random"])
 def test_numba_target_agrees(model):

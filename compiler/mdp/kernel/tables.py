@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...ir.expr import TRUE, And, Arith, Call, Cmp, Const, Defined, Expr, Ite, Layer, Neg, Not, Or, Ref, refs
-from ...ir.model import CPD, UNDEF, DefaultKind, Model, Reward, RewardMode, Rule
+from ...ir.model import CPD, UNDEF, Categorical, DefaultKind, Model, Outcome, Reward, RewardMode, Rule
 from ...ir.values import is_numeric
 from ..evaluate import BOOL, NUM, SYM, Tables
 from ..program import specialize_reward
@@ -695,6 +695,8 @@ def translate(model: Model, tables: Tables | None = None, columns: bool = False,
     if per_action:  # then each action's: rows (a + 1) * nv + pos
         nv = len(cpds)
         per_pos = []  # per variable, each action's decision list: (header row, depths its rules read)
+        undefined = model.may_be_undefined()[0]
+        splits: dict = {}
         for pos, (cpd, t, index) in enumerate(cpds):
             reads_of = [_branch_depths(rule, ni) for rule in cpd.rules]
             written: dict = {}
@@ -703,6 +705,8 @@ def translate(model: Model, tables: Tables | None = None, columns: bool = False,
             for a in range(nact):
                 keep = tuple(i for i, m in enumerate(masks) if m >> a & 1)
                 mine = tuple(action_tests.narrow(cpd.rules[i], a) for i in keep)
+                if t.kind == BOOL:
+                    mine = tuple(x for r in mine for x in _split_test_value(w, r, t, undefined, splits))
                 key = tuple(map(id, mine))  # (narrow's rules live as long as action_tests)
                 hit = written.get(key)
                 if hit is None:
@@ -820,6 +824,44 @@ def translate(model: Model, tables: Tables | None = None, columns: bool = False,
     if per_action:
         return Program(I, F, ni, ns, int(I[H_NVALS]), K, int(I[H_STACK]), branch, tuple(deps), reward_at + rew_off)
     return Program(I, F, ni, ns, int(I[H_NVALS]), K, int(I[H_STACK]), branch)
+
+
+_TRUE_IS = Categorical((Outcome(Const(1.0), Const(True)),))
+_FALSE_IS = Categorical((Outcome(Const(1.0), Const(False)),))
+
+
+def _split_test_value(w: _Writer, rule: Rule, t, undefined: tuple, memo: dict) -> tuple:
+    """A rule that sets a boolean variable to a test of current-state variables that are never undefined
+    (``KronDelta(x ^ ~y)``, RDDL's frame of a moving object: a computed outcome, evaluated every time the
+    rule fires) as the two constant rules it equals, ``(condition ^ x ^ ~y -> true)`` then ``(condition
+    -> false)``: a conjunction of variable tests and a constant, no expression evaluated. The rule itself
+    where it is not such a rule. Memoised by rule (the same objects for every action's list)."""
+    hit = memo.get(id(rule))
+    if hit is not None and hit[0] is rule:
+        return hit[1]
+    got = (rule,)
+    outs = rule.dist.outcomes
+    if len(outs) == 1 and isinstance(outs[0].prob, Const) and outs[0].prob.value == 1 \
+            and t.index_of_value(True) >= 0 and t.index_of_value(False) >= 0:
+        value = outs[0].value
+        tests = value.args if isinstance(value, And) else (value,)
+        if 0 < len(tests) <= MAX_CONJ and all(_defined_test(w, x, undefined) for x in tests):
+            cond = rule.condition
+            if isinstance(cond, Const) and cond.value is True:
+                both = value if len(tests) > 1 else tests[0]
+            else:
+                both = And((cond.args if isinstance(cond, And) else (cond,)) + tuple(tests))
+            got = (Rule(both, _TRUE_IS, rule.source), Rule(cond, _FALSE_IS, rule.source))
+    memo[id(rule)] = (rule, got)
+    return got
+
+
+def _defined_test(w: _Writer, e: Expr, undefined: tuple) -> bool:
+    """Whether ``e`` tests one current-state variable that is never undefined (:meth:`_Writer.var_test`)."""
+    ref = e.arg if isinstance(e, Not) else e
+    ref = ref.left if isinstance(ref, Cmp) else ref
+    return (isinstance(ref, Ref) and ref.layer is Layer.CUR and not undefined[ref.index]
+            and w.var_test(e) is not None)
 
 
 class _ActionTests:
