@@ -27,7 +27,9 @@ instances 5 and 10 (``--domains`` picks), under a uniformly random policy:
   numpy calls a step).
 
 Each figure is the median of ``--runs`` runs (2 shared cores: noisy; symbio's
-and jax's batched runs alternate, so a change of load falls on both). The
+and jax's batched runs alternate, so a change of load falls on both; the
+single-state runs go round-robin over the instances at the end, so one
+instance's runs are far apart in time). The
 goals (issue 15): batched >= 1x jax at steady state, compile <= 0.3 s,
 single-state >= 100k steps/s.
 
@@ -60,7 +62,8 @@ def corpus_files(domain: str, number: int) -> tuple[str, str]:
 
 def ours(dom: str, inst: str, runs: int, batch: int, horizon: int, seed: int, engine: str, single_steps: int,
          draws: str = "kernel"):
-    """(first compile s, compile s, one batched run: r -> steps/s, single-state steps/s, the batch's mean, model)."""
+    """(first compile s, compile s, one batched run: r -> steps/s, one single-state run: () -> steps/s (None
+    without a kernel), the batch's means, model)."""
     from symbio.compiler import compile_file
     from symbio.compiler.mdp.kernel import kernel_for
     from symbio.compiler.mdp.simulator import RandomPolicy, Simulator
@@ -97,11 +100,11 @@ def ours(dom: str, inst: str, runs: int, batch: int, horizon: int, seed: int, en
     single = None
     kernel = simulator.sampler.kernel
     if kernel is not None and single_steps:
-        single = []
         rng = np.random.default_rng(seed)
         init = simulator.sampler.initial(1, rng)[0]
         nv = kernel.n_vars
-        for _ in range(runs):
+
+        def single() -> float:
             state = init.copy()
             t0 = time.perf_counter()
             if draws == "loop":
@@ -117,8 +120,7 @@ def ours(dom: str, inst: str, runs: int, batch: int, horizon: int, seed: int, en
                             state = init.copy()
                         nxt, _, _a = walk.step(state)
                         state = nxt.copy()
-            single.append(single_steps / (time.perf_counter() - t0))
-        single = statistics.median(single)
+            return single_steps / (time.perf_counter() - t0)
     return first, statistics.median(compile_times), one_run, single, means, model
 
 
@@ -220,7 +222,7 @@ def main():
               f" {'return':>8} {'jax':>8}")
     print(header)
     print("-" * len(header))
-    ratios, singles = [], []
+    ratios, singles, rows = [], [], []
     for domain in args.domains.split(","):
         for number in map(int, args.instances.split(",")):
             dom, inst = corpus_files(domain, number)
@@ -242,19 +244,28 @@ def main():
             ratio = r_ours / r_jax if peer is not None else float("nan")
             if peer is not None:
                 ratios.append(ratio)
+            head = (f"{domain[:12] + ' ' + str(number):<16} {len(model.state_vars):>4} {len(model.actions):>4} |"
+                    f" {r_ours:>10,.0f} {r_jax:>10,.0f} {ratio:>5.2f}x |"
+                    f" {c_ours:>6.2f}s {c_jax:>5.1f}s {first or 0:>6.1f}s |")
+            rows.append((head, single, [], gym, f" {mean:>8.2f} {m_jax:>8.2f}"))
+    # single-state runs round-robin over the instances: each one's runs far apart in time, so that a spell of
+    # a slower machine (the shared cores' speed varies 2x over seconds here) does not fall on all of them
+    for _ in range(args.runs):
+        for _head, single, got, _gym, _tail in rows:
             if single is not None:
-                singles.append(single)
-            print(f"{domain[:12] + ' ' + str(number):<16} {len(model.state_vars):>4} {len(model.actions):>4} |"
-                  f" {r_ours:>10,.0f} {r_jax:>10,.0f} {ratio:>5.2f}x |"
-                  f" {c_ours:>6.2f}s {c_jax:>5.1f}s {first or 0:>6.1f}s |"
-                  f" {single or 0:>9,.0f} {gym:>9,.0f} {(single or 0) / gym:>5.1f}x |"
-                  f" {mean:>8.2f} {m_jax:>8.2f}", flush=True)
+                got.append(single())
+    for head, single, got, gym, tail in rows:
+        one = statistics.median(got) if got else 0.0
+        if got:
+            singles.append(one)
+        print(f"{head} {one:>9,.0f} {gym:>9,.0f} {one / gym:>5.1f}x |{tail}")
     print("-" * len(header))
     if ratios:
         print(f"batched steps/s against jax: median {statistics.median(ratios):.2f}x, min {min(ratios):.2f}x (goal 1x);"
               f" batch {args.batch}, horizon {args.horizon}, medians of {args.runs} runs")
     if singles:
-        print(f"single-state steps/s: median {statistics.median(singles):,.0f} (goal 100,000)")
+        print(f"single-state steps/s: median {statistics.median(singles):,.0f}, min {min(singles):,.0f} (goal 100,000);"
+              f" medians of {args.runs} runs of {args.single_steps:,} steps, round-robin over the instances")
     print("compile: compile_file + the kernel from numba's cache ('1st jit': the model's first numba compile, once);"
           " jax: environment, compilation and the first jitted call")
 

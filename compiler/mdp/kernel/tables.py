@@ -883,6 +883,7 @@ class _ActionTests:
         self.exacts: dict[int, tuple[Expr, int | None]] = {}
         self.plans: dict[int, tuple] = {}  # :meth:`narrow`'s, per condition
         self.narrowed: dict[tuple, tuple[Rule, Rule]] = {}
+        self.nodes: dict[tuple, tuple] = {}  # :meth:`_node`'s
 
     def narrow(self, rule: Rule, a: int) -> Rule:
         """``rule`` under action ``a`` with the action tests of its top-level ``or`` decided: an operand that
@@ -901,40 +902,43 @@ class _ActionTests:
                 conj = [(y, self.exact(y)) for y in x.args] if isinstance(x, And) else None
                 ops.append((x, self.mask(x), conj))
             plan = self.plans[id(cond)] = (cond, ops)
-        ops = plan[1]
-        sig = []
-        for x, m, conj in ops:
-            sig.append(m >> a & 1)
-            if conj is not None and m >> a & 1:
-                sig.extend(e >> a & 1 for _, e in conj if e is not None)
-        key = (id(rule), tuple(sig))
+        args: list[Expr] = []
+        seen: set[int] = set()
+        new = None
+        for x, m, conj in plan[1]:
+            if not m >> a & 1:
+                continue
+            if conj is not None:
+                kept = tuple(y for y, e in conj if e is None or not e >> a & 1)
+                if not kept:  # this operand holds under a: so does the or
+                    new = TRUE
+                    break
+                if len(kept) < len(x.args):
+                    x = kept[0] if len(kept) == 1 else self._node(And, kept)
+            if id(x) not in seen:  # (an operand twice, as or(x, and(a1, x)) under a1: once)
+                seen.add(id(x))
+                args.append(x)
+        if new is None:
+            if not args:
+                return rule  # (masked out under a: the list leaves it out)
+            new = args[0] if len(args) == 1 else self._node(Or, tuple(args))
+        if new is cond:
+            return rule
+        key = (id(rule), id(new))  # (the nodes are canonical: the actions alike share the rule, and its row)
         hit = self.narrowed.get(key)
         if hit is not None and hit[0] is rule:
             return hit[1]
-        args: list[Expr] = []
-        new = None
-        for x, m, conj in ops:
-            if not m >> a & 1:
-                continue
-            if conj is None:
-                args.append(x)
-                continue
-            kept = tuple(y for y, e in conj if e is None or not e >> a & 1)
-            if len(kept) == len(x.args):
-                args.append(x)
-            elif not kept:  # this operand holds under a: so does the or
-                new = TRUE
-                break
-            else:
-                args.append(kept[0] if len(kept) == 1 else And(kept))
-        if new is None and len(args) == len(cond.args) and all(y is x for y, (x, _, _) in zip(args, ops)):
-            got = rule
-        else:
-            if new is None:
-                new = args[0] if len(args) == 1 else Or(tuple(args)) if args else cond  # (no operand: masked out)
-            got = Rule(new, rule.dist, rule.source)
+        got = Rule(new, rule.dist, rule.source)
         self.narrowed[key] = (rule, got)
         return got
+
+    def _node(self, kind, args: tuple) -> Expr:
+        """One ``kind(args)`` node per tuple of operands (by identity), however many rules and actions make it."""
+        key = (kind, tuple(map(id, args)))
+        hit = self.nodes.get(key)
+        if hit is None:
+            hit = self.nodes[key] = (args, kind(args))  # (args kept: their ids stay theirs)
+        return hit[1]
 
     def mask(self, cond: Expr) -> int:
         hit = self.memo.get(id(cond))
