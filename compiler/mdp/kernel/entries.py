@@ -121,7 +121,7 @@ class RandomWalk:
             m = kernel.module
             mask = np.zeros(kernel.n_actions, dtype=np.bool_)
             self._call = partial(m.m.walk_random, m.I1, m.F)
-            self._args = (self.key, np.zeros(kernel.n_vars), mask, m.W, m.FW)
+            self._args = (self.key, np.zeros(kernel.n_vars + 1), mask, m.W, m.FW)
             self._nxt, self._fw = m.nxt_view, m.FW
 
     def step(self, state: np.ndarray) -> tuple[np.ndarray, float, int]:

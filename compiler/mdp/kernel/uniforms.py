@@ -67,9 +67,7 @@ def _filled(bits, shape, runs, fill) -> tuple[np.ndarray, dict]:
     state = bits.state
     saved = dict(state, state=dict(state["state"]))
     s, inc = state["state"]["state"], state["state"]["inc"]
-    lanes = _jump(4, inc)
-    key = np.array([0, 0, inc >> 64, inc & _LOW, MULTIPLIER >> 64, MULTIPLIER & _LOW,
-                    lanes[0] >> 64, lanes[0] & _LOW, lanes[1] >> 64, lanes[1] & _LOW], dtype=np.uint64)
+    key = fill_key(s, inc)
     u = np.empty(shape)  # a skipped row is never read
     n = shape[1]
     for lo, hi, drawn in runs or ((0, shape[0], True),):
@@ -95,14 +93,19 @@ def _jump(k: int, inc: int) -> tuple[int, int]:
 
 
 def pcg_key(rng) -> np.ndarray | None:
-    """numpy's PCG64 state of ``rng`` as the evaluator's draws read it (uint64: the state, the increment
-    and the multiplier, each as (high, low)); None for another generator. :func:`pcg_store` puts it back."""
+    """numpy's PCG64 state of ``rng`` as the evaluator's ``pcg64_fill`` reads it (its state, increment,
+    multiplier and four-step jump); None for another generator. :func:`pcg_store` puts it back."""
     if not isinstance(rng, np.random.Generator) or type(rng.bit_generator) is not np.random.PCG64:
         return None
     state = rng.bit_generator.state["state"]
-    s, inc = state["state"], state["inc"]
-    return np.array([s >> 64, s & _LOW, inc >> 64, inc & _LOW, MULTIPLIER >> 64, MULTIPLIER & _LOW],
-                    dtype=np.uint64)
+    return fill_key(state["state"], state["inc"])
+
+
+def fill_key(s: int, inc: int) -> np.ndarray:
+    """``pcg64_fill``'s key of the PCG64 state ``s`` and increment ``inc`` (each word as (high, low))."""
+    lanes = _jump(4, inc)
+    return np.array([s >> 64, s & _LOW, inc >> 64, inc & _LOW, MULTIPLIER >> 64, MULTIPLIER & _LOW,
+                     lanes[0] >> 64, lanes[0] & _LOW, lanes[1] >> 64, lanes[1] & _LOW], dtype=np.uint64)
 
 
 def pcg_store(rng, key: np.ndarray) -> None:

@@ -1537,23 +1537,10 @@ def step_random(I, F, cur, ua, u, out, W, FW):
 
 @_jit
 def walk_random(I, F, cur, key, u, out, W, FW):
-    """step_random with its uniforms drawn in the call from numpy's PCG64 stream: key (uint64) the state,
-    the increment and the multiplier, each as (high, low), as ``rng.random()`` then ``rng.random(u.size)``
-    draw them (the action's, then the step's into u); the state after into key[0:2]."""
-    sh = key[0]
-    sl = key[1]
-    ih = key[2]
-    il = key[3]
-    mh = key[4]
-    ml = key[5]
-    sh, sl = _pcg_step(sh, sl, mh, ml, ih, il)
-    ua = _pcg_double(sh, sl)
-    for i in range(u.size):
-        sh, sl = _pcg_step(sh, sl, mh, ml, ih, il)
-        u[i] = _pcg_double(sh, sl)
-    key[0] = sh
-    key[1] = sl
-    return step_random(I, F, cur, ua, u, out, W, FW)
+    """step_random with its uniforms drawn in the call from numpy's PCG64 stream (key: pcg64_fill's), as
+    ``rng.random()`` then ``rng.random(u.size - 1)`` draw them: u[0] the action's, u[1:] the step's."""
+    pcg64_fill(key, u)
+    return step_random(I, F, cur, u[0], u[1:], out, W, FW)
 
 
 @_jit
@@ -2105,7 +2092,7 @@ class VmModule:
             self.m.step_action(self.I1, self.F, s[0], 0, np.zeros(nv), self.W, self.FW)
         self.m.applicable_w(self.I1, self.F, s[0], np.zeros(self.assign.shape[0], np.bool_), self.W, self.FW)
         self.step_random(s[0], 0.5, np.zeros(nv), np.zeros(self.assign.shape[0], np.bool_))
-        self.m.walk_random(self.I1, self.F, s[0], np.zeros(6, np.uint64), np.zeros(nv),
+        self.m.walk_random(self.I1, self.F, s[0], np.zeros(10, np.uint64), np.zeros(nv + 1),
                            np.zeros(self.assign.shape[0], np.bool_), self.W, self.FW)
         for need in (False, True):
             for keyed in (False, True):
