@@ -313,6 +313,7 @@ class Lowerer:
         self._inlined: dict[tuple, Expr] = {}
         self._inlining: set[tuple] = set()
         self._aggregates: dict[tuple, tuple] = {}
+        self._fluents: dict[tuple, tuple] = {}
 
     @contextmanager
     def grounding(self, context: str, location: Location | None):
@@ -601,6 +602,23 @@ class Lowerer:
     # --- fluents ---------------------------------------------------------------------------
 
     def _fluent(self, node: A.Fluent, env):
+        # a fluent whose arguments are all variables grounds the same wherever their values agree (NORTH(?y, ?y2)
+        # in every cell's cpf of Navigation: 10x fewer lowerings than bindings)
+        names = _variable_args(node)
+        if names is not None:
+            try:
+                key = (id(node), *[env[n] for n in names])
+            except KeyError:  # (an unbound variable: the error below names it)
+                return self._fluent_uncached(node, env)
+            hit = self._fluents.get(key)
+            if hit is not None and hit[0] is node:
+                return hit[1]
+            out = self._fluent_uncached(node, env)
+            self._fluents[key] = (node, out)
+            return out
+        return self._fluent_uncached(node, env)
+
+    def _fluent_uncached(self, node: A.Fluent, env):
         u = self.u
         decl = u.decls.get(node.name)
         if decl is None:
@@ -691,6 +709,17 @@ class Lowerer:
 
 
 _FREE_CACHE: dict[int, tuple[A.Node, tuple[str, ...]]] = {}
+_ARGS_CACHE: dict[int, tuple[A.Node, tuple[str, ...] | None]] = {}
+
+
+def _variable_args(node: A.Fluent) -> tuple[str, ...] | None:
+    """The ``?x`` names of a fluent's arguments where every one is a variable, else None."""
+    hit = _ARGS_CACHE.get(id(node))
+    if hit is not None and hit[0] is node:
+        return hit[1]
+    names = tuple(a.name for a in node.args) if all(isinstance(a, A.VarRef) for a in node.args) else None
+    _ARGS_CACHE[id(node)] = (node, names)
+    return names
 
 
 def _free_variables(node) -> tuple[str, ...]:
