@@ -257,8 +257,9 @@ def test_stored_episodes_carry_over_to_the_next_root():
             d2 = backend.solve(Problem(second), replace(short, seed=100 + seed))
             assert (d2.extra["reused_samples"] > 0) == reuse
             losses[reuse].append(best - vi.q[d2.action])
-    # a 50-episode decision on top of the stored episodes is nearly exact; from scratch it is not
-    assert np.mean(losses[True]) <= 1.0 < np.mean(losses[False])
+    # a 50-episode decision on top of the stored episodes is nearly exact; from scratch it is not (it goes
+    # to the bed, 0.87 worse, in most seeds; before the root's ties were drawn, to the sofa, 9.9 worse)
+    assert np.mean(losses[True]) <= 0.5 < np.mean(losses[False])
     # a model with another structure starts over
     backend = HypeBackend()
     backend.solve(Problem(first), SolveSettings(seed=1, options=(("episodes", 50),)))
@@ -378,3 +379,48 @@ def test_a_reward_that_reads_the_state_is_bounded_over_its_domains():
     assert r_max >= flat_max
     fact = _solve(model, seed=1, episodes=300, flat_limit=2)
     assert fact.extra["mode"] == "factored" and fact.action == _vi(model).action == "inc"
+
+
+def alike(n_actions: int = 3):
+    """pos in {a, goal}: every action (``go0``, ``go1``, ...) reaches the terminal goal with p 0.5 and costs 1:
+    the actions cannot be told apart, so every estimate of them is equal."""
+    from symbio.compiler.ir.expr import TRUE, Const, Layer, Ref, eq
+    from symbio.compiler.ir.model import (CPD, Action, Categorical, Default, DefaultKind, InitialState, Model,
+                                          Outcome, Reward, RewardMode, RewardTerm, Rule, Variable, VarType)
+
+    pos = Ref(Layer.CUR, 0)
+    go = Rule(eq(pos, "a"), Categorical((Outcome(Const(0.5), Const("goal")), Outcome(Const(0.5), Const("a")))))
+    names = tuple(f"go{i}" for i in range(n_actions))
+    return Model(
+        name="alike", language="ir", state_vars=(Variable("pos", ("a", "goal"), VarType.ENUM),),
+        action_vars=(Variable("action", names, VarType.ENUM),),
+        actions=tuple(Action(n, (i,), TRUE) for i, n in enumerate(names)),
+        next_cpds=(CPD((go,), Default(DefaultKind.PERSIST, generated=True)),),
+        reward=Reward(RewardMode.ADDITIVE, (RewardTerm(TRUE, Const(-1.0)),)),
+        initial=(InitialState(1.0, ("a",)),), discount=1.0, horizon=5, terminal=eq(pos, "goal"))
+
+
+@pytest.mark.parametrize("mode", ["flat", "factored"])
+def test_equal_root_actions_are_drawn_from_the_seed(mode):
+    """Where the root's estimates tie (actions alike), the greedy root action of each episode, and so the
+    decision under ``exec_action=most``, is drawn among the equals from the seed, not the first in index
+    order: with the first, a domain rewarding every step alike (IPPC Navigation beyond the samples' reach)
+    played one action into a wall at every step (expected score 0.79 on Navigation 2 at 1 s; 0.95 drawn)."""
+    model = alike()
+    q = _vi(model).q
+    assert len(set(q.values())) == 1
+    picks = [_solve(model, seed=s, mode=mode, episodes=40).action for s in range(30)]
+    assert set(picks) == {"go0", "go1", "go2"}
+    assert [_solve(model, seed=s, mode=mode, episodes=40).action for s in range(30)] == picks  # the same seeds
+
+
+def test_the_greedy_pick_draws_among_equals_only():
+    from symbio.backends.hype_mc.planner import greedy_pick
+
+    q = [0.0, 1.0, 1.0 - 1e-12, 0.5]
+    assert {greedy_pick(q, x, 0.2) for x in np.linspace(0, 0.999, 50)} == {1, 2}  # both sides of eps alike
+    assert greedy_pick(q, 0.05, 0.2) == 1 and greedy_pick(q, 0.15, 0.2) == 2  # (x / eps: 0.25, 0.75)
+    assert greedy_pick(q, 0.3, 0.2) == 1 and greedy_pick(q, 0.7, 0.2) == 2  # ((x - eps) / (1 - eps))
+    assert greedy_pick([0.0, 2.0, 1.0], 0.99, 0.2) == 1  # one best: whatever the draw
+    assert greedy_pick([3.0], 0.5, 0.0) == 0
+

@@ -30,6 +30,7 @@ from ..lazy_jit import LazyJit, numba_cached
 RETURN, MAX, BELLMAN = 0, 1, 2
 STORING_CODES = {"return": RETURN, "max": MAX, "bellman": BELLMAN}
 _GROWTH_LIMIT = 1e200
+TIE = 1e-9  # estimates this close to the best are its equals (planner.greedy_pick)
 FIRST = 2  # levels below 2 are never weighed (as in _FlatSums)
 
 OK, NO_ACTION, NO_UNIFORMS = 0, 1, 2
@@ -312,6 +313,36 @@ def _add_episode(nk, od, os_, oa, os2, ov, episode, n, indptr, cols, data, src, 
 
 
 @_jit
+def _greedy_pick(ql, n_a, x, eps, draw_ties):
+    """planner.greedy_pick at the root (``draw_ties``): the best of ql[:n_a], equals drawn with the
+    exploration draw x rescaled; below it the first of equal values."""
+    top = ql[0]
+    best = 0
+    for i in range(1, n_a):
+        if ql[i] > top:
+            top = ql[i]
+            best = i
+    if not draw_ties:
+        return best
+    top -= TIE
+    n_top = 0
+    for i in range(n_a):
+        if ql[i] >= top:
+            n_top += 1
+    if n_top > 1:
+        u = x / eps if x < eps else (x - eps) / (1.0 - eps)
+        pick = min(int(u * n_top), n_top - 1)
+    else:
+        pick = 0
+    for i in range(n_a):
+        if ql[i] >= top:
+            if pick == 0:
+                return i
+            pick -= 1
+    return 0
+
+
+@_jit
 def run_episodes(m0, m1, n_episodes, roots, cum, D, gamma, bounds, eps_start, eps_end, select_filled,
                  backup_filled, storing, single_root, greedy, order,
                  n, indptr, cols, data, cdf, sptr, scol, sact, sp_live, sp_term, sp_term_r, app, rew, term, term_r,
@@ -407,10 +438,9 @@ def run_episodes(m0, m1, n_episodes, roots, cum, D, gamma, bounds, eps_start, ep
                         if sup[i] and qbl[i] > qbest:
                             qbest = qbl[i]
             else:
-                best = 0
-                for i in range(1, n_a):
-                    if ql[i] > ql[best]:
-                        best = i
+                x = U[pos]
+                pos += 1
+                best = _greedy_pick(ql, n_a, x, eps, d == D)
                 if d == D and single_root:
                     ab = acts[best]
                     if greedy[ab] == 0:  # first time greedy: its place in the counts' order
@@ -419,8 +449,6 @@ def run_episodes(m0, m1, n_episodes, roots, cum, D, gamma, bounds, eps_start, ep
                                 order[w] = ab
                                 break
                     greedy[ab] += 1
-                x = U[pos]
-                pos += 1
                 if x < eps:
                     j = min(int(U[pos] * n_a), n_a - 1)
                     pos += 1

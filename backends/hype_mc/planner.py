@@ -107,6 +107,29 @@ def sweeps_after(done: int) -> bool:
     return r == 0 and k > 0 and k & (k - 1) == 0
 
 
+TIE = compiled.TIE  # estimates this close to the best are its equals
+
+
+def greedy_pick(q: list, x: float, eps: float) -> int:
+    """An episode's greedy action at the root: the best of ``q``, equals drawn uniformly.
+
+    ``x`` is the step's exploration draw (explore where ``x < eps``); rescaled onto its own side of ``eps``
+    it is uniform again and picks among the equals, so a tie costs no draw of its own and the stream stays
+    where it was. Taking the first of equals made ``most`` (the count of these picks) return the
+    lowest-numbered action wherever the root's estimates tie (actions alike, or a goal no sample reached):
+    on IPPC Navigation 2 at 1 s, expected score 0.79; drawn, 0.95 (TriangleTireworld 2: 0.39 -> 0.99).
+    Below the root the first of equals is kept: a fixed choice there is a steadier rollout policy, and
+    drawn it cost the seed paper's wandering step 1 its agreement with VI (20/20 -> 15/20 seeds).
+    :mod:`.compiled` picks alike.
+    """
+    top = max(q) - TIE
+    ties = [i for i, v in enumerate(q) if v >= top]
+    if len(ties) == 1:
+        return ties[0]
+    u = x / eps if x < eps else (x - eps) / (1.0 - eps)
+    return ties[min(int(u * len(ties)), len(ties) - 1)]
+
+
 COMPILE_PAYS_STEPS = 25_000
 EPISODES_PER_CALL = 1024  # episodes per call of the compiled loop (its uniforms: 1024 (1 + 3 D) doubles)
 
@@ -310,11 +333,12 @@ class HypePlanner:
                     tried = [qbl[i] for i in range(n_a) if supl[i]]
                     qbest = max(tried) if tried else None
                 else:
-                    best = max(range(n_a), key=ql.__getitem__)  # the first of equal values
+                    x = draw()
+                    best = greedy_pick(ql, x, eps) if d == D else max(range(n_a), key=ql.__getitem__)
                     if d == D and single_root:
                         a_best = info.action_list[best]
                         greedy_counts[a_best] = greedy_counts.get(a_best, 0) + 1
-                    j = min(int(draw() * n_a), n_a - 1) if draw() < eps else best
+                    j = min(int(draw() * n_a), n_a - 1) if x < eps else best
                     qbest = max(qbl)
                 if d == D and seen_draw and single_root:
                     j = self._root_floor(info, j, ROOT_FLOOR)
