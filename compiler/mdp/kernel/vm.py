@@ -1125,27 +1125,10 @@ def _pick(ok, op, c, u):
 
 
 @_hot
-def _step(I, F, vals, u, ok, op, st):
-    """Sample the intermediates and the next state of the row vals (cur and action set); (ok, reward)."""
-    return _decide(I, F, vals, u, ok, op, st, False)
-
-
-@_hot
 def _decide(I, F, vals, u, ok, op, st, likely):
-    """The intermediates and the next state of the row vals: drawn by u, or (likely) each variable's most
-    likely value; (ok, reward)."""
-    ns = I[H_NS]
-    nv = I[H_NI] + ns
-    for j in range(ns, ns + nv):
-        vals[j] = 0
-    for pos in range(nv):
-        c = _dist(I, F, pos, vals, ok, op, st)
-        if c >= DEFAULT:
-            c -= DEFAULT
-        if c <= 0:
-            return False, 0.0
-        vals[ns + pos] = _pick_likely(ok, op, c) if likely else _pick(ok, op, c, u[pos])
-    return True, _reward(I, F, I[H_REW], vals, st)
+    """The intermediates and the next state of the row vals on the model's decision lists: drawn by u, or
+    (likely) each variable's most likely value; (ok, reward)."""
+    return _decide_lists(I, F, vals, u, ok, op, st, 0, I[H_REW], likely)
 
 
 @_hot
@@ -1154,21 +1137,24 @@ def _decide_at(I, F, vals, u, ok, op, st, a, likely):
     the tables hold them (``translate(per_action=True)``: the rules its action tests rule out dropped, the
     others' tests of it left out, each list indexed by a variable), else on the model's; (ok, reward)."""
     spec = I[H_SPEC]
-    if spec == 0:
-        return _decide(I, F, vals, u, ok, op, st, likely)
+    return _decide_lists(I, F, vals, u, ok, op, st, _lists_of(I, a), I[spec + a] if spec != 0 else I[H_REW], likely)
+
+
+@_hot
+def _decide_lists(I, F, vals, u, ok, op, st, hdr, roff, likely):
+    """_decide on the decision lists of header rows hdr + pos (:func:`_lists_of`) and the reward at roff."""
     ns = I[H_NS]
     nv = I[H_NI] + ns
     for j in range(ns, ns + nv):
         vals[j] = 0
-    base = (a + 1) * nv
     for pos in range(nv):
-        c = _xdist(I, F, base + pos, vals, ok, op, st)
+        c = _xdist(I, F, hdr + pos, vals, ok, op, st)
         if c >= DEFAULT:
             c -= DEFAULT
         if c <= 0:
             return False, 0.0
         vals[ns + pos] = _pick_likely(ok, op, c) if likely else _pick(ok, op, c, u[pos])
-    return True, _reward(I, F, I[spec + a], vals, st)
+    return True, _reward(I, F, roff, vals, st)
 
 
 @_hot_inline
@@ -1191,7 +1177,7 @@ def step_one(I, F, cur, act, u, W, FW):
     op = FW[:k]
     st = FW[k:FW.size - 1]
     _set_row(I, vals, cur, act)
-    good, r = _step(I, F, vals, u, ok, op, st)
+    good, r = _decide(I, F, vals, u, ok, op, st, False)
     if not good:
         return -1
     FW[FW.size - 1] = r
@@ -1243,13 +1229,23 @@ def likely_rows(I, F, K, S, states, actions, assign, nxt_out, rew_out):
 
 
 @_hot
-def _next_mass(I, F, vals, ok, op, st):
-    """The probability of the next-state values set in vals, given the state, action and intermediates there."""
+def _lists_of(I, a):
+    """The first header row of action a's own decision lists where the tables hold them (rows (a + 1) * nv +
+    pos, :func:`_decide_at`), else 0: the model's (the same outcomes, fewer rules scanned)."""
+    if I[H_SPEC] == 0:
+        return 0
+    return (a + 1) * (I[H_NI] + I[H_NS])
+
+
+@_hot
+def _next_mass(I, F, vals, ok, op, st, hdr):
+    """The probability of the next-state values set in vals, given the state, action and intermediates there
+    (the decision lists from header row hdr on: :func:`_lists_of`)."""
     ns = I[H_NS]
     ni = I[H_NI]
     w = 1.0
     for j in range(ns):
-        c = _dist(I, F, ni + j, vals, ok, op, st)
+        c = _xdist(I, F, hdr + ni + j, vals, ok, op, st)
         if c >= DEFAULT:
             c -= DEFAULT
         if c <= 0:
@@ -1327,8 +1323,9 @@ def likelihood_rows(I, F, K, S, states, actions, assign, nxt, out):
             vals[ns + j] = 0
         for j in range(ns):
             vals[ns + ni + j] = nxt[r, j]
+        hdr = _lists_of(I, actions[r])
         if ni == 0:
-            w = _next_mass(I, F, vals, ok, op, st)
+            w = _next_mass(I, F, vals, ok, op, st, hdr)
             if w < 0:
                 return r
             out[r] = w
@@ -1339,7 +1336,7 @@ def likelihood_rows(I, F, K, S, states, actions, assign, nxt, out):
             p = _branch(I, F, pos, ni, vals, okb, opb, cnt, idx, probs, st, walk)
             if p == -1.0:
                 break
-            w = -1.0 if p < 0 else _next_mass(I, F, vals, ok, op, st)
+            w = -1.0 if p < 0 else _next_mass(I, F, vals, ok, op, st, hdr)
             if w < 0:
                 return r
             total += p * w
@@ -1395,12 +1392,13 @@ def likelihood_matrix(I, F, K, S, cur, actions, assign, dst, per_k, out):
     nk = dst.shape[0]
     for i in range(actions.size):
         _set_row(I, vals, cur, assign[actions[i]])
+        hdr = _lists_of(I, actions[i])
         for k in range(nk):
             out[i, k] = 1.0
         for j in range(ns):
             if per_k[j] != 0:
                 continue
-            c = _dist(I, F, j, vals, ok, op, st)
+            c = _xdist(I, F, hdr + j, vals, ok, op, st)
             if c >= DEFAULT:
                 c -= DEFAULT
             if c <= 0:
@@ -1424,7 +1422,7 @@ def likelihood_matrix(I, F, K, S, cur, actions, assign, dst, per_k, out):
             for j in range(ns):
                 if per_k[j] == 0:
                     continue
-                c = _dist(I, F, j, vals, ok, op, st)
+                c = _xdist(I, F, hdr + j, vals, ok, op, st)
                 if c >= DEFAULT:
                     c -= DEFAULT
                 if c <= 0:
