@@ -112,3 +112,40 @@ def test_tabulated_and_memoised_cpds_give_the_decision_lists_outcomes(source, mo
         done = sampler.terminal(states)
         states[done] = sampler.initial(int(done.sum()), rng)
     assert seen["table"] + seen["memo"] > 0
+
+
+
+def _several_variables():
+    from symbio.testing import service_robot
+
+    from test_hype_models import MISSION_STATES, mission_model
+
+    return [mission_model(**MISSION_STATES["kitchen step 2"]), service_robot(4, 3, 3),
+            random_model(40, 3, 4, seed=3, terminal_fraction=0.1, inapplicable_fraction=0.3)]
+
+
+@pytest.mark.parametrize("case", [0, 1, 2], ids=["mission", "service robot", "random"])
+def test_one_states_step_is_the_batched_steps_row_and_draws(case):
+    """``step_one`` (HYPE's successor sampling, on the kernel's single-state entry where there is one) draws
+    what ``step`` draws for a one-row batch, gives its successor, and leaves the generator where it does."""
+    from symbio.compiler.mdp.kernel import search_kernel
+
+    model = _several_variables()[case]
+    flat = build_flat(model)
+    s_idx, a_idx = _pairs(flat)
+    pick = np.random.default_rng(case).choice(s_idx.size, size=min(300, s_idx.size), replace=False)
+    batched = FactoredSampler(model)
+    for compiled in (False, True):
+        one = FactoredSampler(model)
+        if compiled:
+            kernel = search_kernel(model)
+            if kernel is None:
+                pytest.skip("no compiled kernel on this machine")
+            one.attach_kernel(kernel)
+        r1, r2 = np.random.default_rng(case), np.random.default_rng(case)
+        for i in pick:
+            state = flat.states[s_idx[i]]
+            got = one.step_one(state, int(a_idx[i]), r1)
+            want, _ = batched.step(state[None, :], np.array([a_idx[i]]), r2)  # (the interpreter's)
+            assert np.array_equal(got, want[0])
+        assert r1.bit_generator.state == r2.bit_generator.state

@@ -484,13 +484,10 @@ class FactoredKernel:
         return np.bincount(base, weights=weight * values, minlength=n)
 
     def sampler_for(self, rng: np.random.Generator):
-        sm = self.sampler
-        act = np.zeros(1, dtype=np.int64)
+        step_one = self.sampler.step_one
 
         def sample(s: np.ndarray, a: int) -> np.ndarray:
-            act[0] = a
-            nxt, _ = sm.step(s[None, :], act, rng)
-            return nxt[0].copy()
+            return step_one(s, a, rng)
 
         return sample, None
 

@@ -174,6 +174,24 @@ class FactoredSampler:
                 rng = _Replay(u)
         return self._step(states, self.batch(states, actions), self.interm, self.next, self.reward_fn, rng)
 
+    def step_one(self, state: np.ndarray, action: int, rng: np.random.Generator) -> np.ndarray:
+        """:meth:`step` of one state (a new row): the same draws (``rng.random((variables, 1))`` is
+        ``rng.random(variables)``), stepped by the kernel's single-state entry where it has one (HYPE samples
+        one successor at a time: the batched call's draws and dispatch cost several times the step)."""
+        kernel = self.kernel
+        if kernel is None or not isinstance(rng, np.random.Generator):
+            nxt, _ = self.step(state[None, :], np.array([action], dtype=np.int64), rng)
+            return nxt[0].copy()
+        u = rng.random(len(self.interm) + len(self.next))
+        try:
+            nxt, _ = kernel.step1(state, action, u)
+            return nxt.copy()
+        except KernelFallback:  # in error: the interpreter, on the same draws, names it
+            rows = state[None, :]
+            nxt, _ = self._step(rows, self.batch(rows, np.array([action], dtype=np.int64)), self.interm, self.next,
+                                self.reward_fn, _Replay(u[:, None]))
+            return nxt[0].copy()
+
     def _step(self, states, batch, interm, nxt_evs, reward_fn, rng):
         n = states.shape[0]
         for k, ev in enumerate(interm):
