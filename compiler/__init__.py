@@ -20,6 +20,7 @@ from .frontends import Compiled, FrontEnd, detect, registry
 from .ir.validate import validate
 from .mdp.check import check_evaluable
 from .rddl.options import RddlOptions
+from .mdp.pauses import collector_paused
 from .timers import phase
 
 __all__ = ["Compiled", "DdcOptions", "FrontEnd", "PATHS", "RddlOptions", "compile_file", "compile_for_sampling",
@@ -63,13 +64,14 @@ def compile_file(path: str, instance: str | None = None, options=None) -> Compil
     front_end = detect(path)
     if instance is not None and not front_end.takes_instance:
         raise UsageError(f"a {front_end.name} file takes no instance file (got {instance})")
-    compiled = front_end.compile(path, instance, front_end_options(front_end, options))
-    timings = dict(compiled.timings)
-    with phase(timings, "validate"):
-        if compiled.language == "ir":
-            _validate_ir_file(compiled.model, path)
-        else:
-            validate_model(compiled.model)
+    with collector_paused():
+        compiled = front_end.compile(path, instance, front_end_options(front_end, options))
+        timings = dict(compiled.timings)
+        with phase(timings, "validate"):
+            if compiled.language == "ir":
+                _validate_ir_file(compiled.model, path)
+            else:
+                validate_model(compiled.model)
     return dataclasses.replace(compiled, timings=timings)
 
 

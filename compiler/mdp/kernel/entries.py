@@ -25,6 +25,7 @@ from functools import partial
 import numpy as np
 
 from ...ir.model import Model
+from ..pauses import collector_paused
 from ..evaluate import Tables
 from . import drivers
 from .codegen import Unsupported, generate, reads_branch
@@ -689,7 +690,11 @@ def kernel_for(model: Model, engine_name: str | None = "env", tables: Tables | N
         if hit is not None and hit[0] is model:
             return hit[1]
     try:
-        kernel = Kernel(model, engine_name, tables, warm_only)
+        if engine_name == "numba":  # (numba's own compiler makes cycles to collect)
+            kernel = Kernel(model, engine_name, tables, warm_only)
+        else:
+            with collector_paused():  # (the tables are ~10^4 objects that live on, as a compile's)
+                kernel = Kernel(model, engine_name, tables, warm_only)
     except _Cold:
         kernel = None  # kept as None under "auto": an explicit request compiles it
     except (Unsupported, RecursionError):
