@@ -19,6 +19,7 @@ from ..ir.model import UNDEF, Model
 from .simplify import specialize
 from ...errors import ModelError
 from .kernel import KernelFallback
+from .pauses import collector_paused
 from .kernel.uniforms import draw as draw_uniforms
 
 
@@ -43,6 +44,10 @@ class FactoredSampler:
     """
 
     def __init__(self, model: Model):
+        with collector_paused():  # (its evaluators are a compile's worth of objects that live on)
+            self._build(model)
+
+    def _build(self, model: Model) -> None:
         self.model = model
         self.tables = Tables(model)
         compiler = Compiler(self.tables)
