@@ -422,5 +422,20 @@ def test_the_greedy_pick_draws_among_equals_only():
     assert greedy_pick(q, 0.05, 0.2) == 1 and greedy_pick(q, 0.15, 0.2) == 2  # (x / eps: 0.25, 0.75)
     assert greedy_pick(q, 0.3, 0.2) == 1 and greedy_pick(q, 0.7, 0.2) == 2  # ((x - eps) / (1 - eps))
     assert greedy_pick([0.0, 2.0, 1.0], 0.99, 0.2) == 1  # one best: whatever the draw
-    assert greedy_pick([3.0], 0.5, 0.0) == 0
+
+
+@pytest.mark.skipif(not available(), reason="numba is not installed")
+def test_the_compiled_loops_greedy_pick_is_the_interpreted_one():
+    """The compiled episodes pick what the interpreted ones pick (the same actions, the same draws): over
+    draws on both sides of eps and at it, eps at 0 and 1, ties, one action and a NaN estimate."""
+    from symbio.backends.hype_mc import compiled
+    from symbio.backends.hype_mc.planner import greedy_pick
+
+    cases = [[0.0, 1.0, 1.0 - 1e-12, 0.5], [2.0, 2.0, 2.0], [1.0, 3.0, -1.0], [5.0], [float("nan"), 1.0, 1.0],
+             [1.0, float("nan"), 1.0], [float("-inf"), float("-inf")]]
+    for q in cases:
+        arr = np.array(q + [9.0])  # (a slot past n_a: never read)
+        for eps in (0.0, 0.2, 1.0):
+            for x in list(np.linspace(0.0, 0.999, 37)) + [eps if eps < 1 else 0.5]:
+                assert compiled._greedy_pick(arr, len(q), float(x), eps, True) == greedy_pick(q, float(x), eps), (q, eps, x)
 

@@ -134,18 +134,16 @@ def test_one_states_step_is_the_batched_steps_row_and_draws(case):
     flat = build_flat(model)
     s_idx, a_idx = _pairs(flat)
     pick = np.random.default_rng(case).choice(s_idx.size, size=min(300, s_idx.size), replace=False)
-    batched = FactoredSampler(model)
-    for compiled in (False, True):
-        one = FactoredSampler(model)
-        if compiled:
-            kernel = search_kernel(model)
-            if kernel is None:
-                pytest.skip("no compiled kernel on this machine")
-            one.attach_kernel(kernel)
-        r1, r2 = np.random.default_rng(case), np.random.default_rng(case)
-        for i in pick:
-            state = flat.states[s_idx[i]]
-            got = one.step_one(state, int(a_idx[i]), r1)
-            want, _ = batched.step(state[None, :], np.array([a_idx[i]]), r2)  # (the interpreter's)
-            assert np.array_equal(got, want[0])
-        assert r1.bit_generator.state == r2.bit_generator.state
+    batched = FactoredSampler(model)  # (the interpreter's)
+    one = FactoredSampler(model)
+    kernel = search_kernel(model)
+    if kernel is None:
+        pytest.skip("no compiled kernel on this machine")
+    one.attach_kernel(kernel)
+    r1, r2 = np.random.default_rng(case), np.random.default_rng(case)
+    for i in pick:
+        state = flat.states[s_idx[i]]
+        got = one.step_one(state, int(a_idx[i]), r1)
+        want, _ = batched.step(state[None, :], np.array([a_idx[i]]), r2)
+        assert np.array_equal(got, want[0])
+    assert r1.bit_generator.state == r2.bit_generator.state

@@ -124,8 +124,8 @@ def greedy_pick(q: list, x: float, eps: float) -> int:
     """
     top = max(q) - TIE
     ties = [i for i, v in enumerate(q) if v >= top]
-    if len(ties) == 1:
-        return ties[0]
+    if len(ties) <= 1:
+        return ties[0] if ties else 0  # (none: a NaN first, as the compiled loop answers)
     u = x / eps if x < eps else (x - eps) / (1.0 - eps)
     return ties[min(int(u * len(ties)), len(ties) - 1)]
 

@@ -188,6 +188,7 @@ class FactoredSampler:
             nxt, _ = self.step(state[None, :], np.array([action], dtype=np.int64), rng)
             return nxt[0].copy()
         u = rng.random(len(self.interm) + len(self.next))
+        state = np.ascontiguousarray(state, dtype=np.int64)
         try:
             nxt, _ = kernel.step1(state, action, u)
             return nxt.copy()

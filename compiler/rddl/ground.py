@@ -314,6 +314,7 @@ class Lowerer:
         self._inlining: set[tuple] = set()
         self._aggregates: dict[tuple, tuple] = {}
         self._fluents: dict[tuple, tuple] = {}
+        self._fluent_args: dict[int, tuple] = {}  # id(fluent node) -> (node, its variables' names or None)
 
     @contextmanager
     def grounding(self, context: str, location: Location | None):
@@ -604,7 +605,10 @@ class Lowerer:
     def _fluent(self, node: A.Fluent, env):
         # a fluent whose arguments are all variables grounds the same wherever their values agree (NORTH(?y, ?y2)
         # in every cell's cpf of Navigation: 10x fewer lowerings than bindings)
-        names = _variable_args(node)
+        got = self._fluent_args.get(id(node))
+        if got is None or got[0] is not node:
+            got = self._fluent_args[id(node)] = (node, _variable_args(node))
+        names = got[1]
         if names is not None:
             try:
                 key = (id(node), *[env[n] for n in names])
@@ -709,17 +713,11 @@ class Lowerer:
 
 
 _FREE_CACHE: dict[int, tuple[A.Node, tuple[str, ...]]] = {}
-_ARGS_CACHE: dict[int, tuple[A.Node, tuple[str, ...] | None]] = {}
 
 
 def _variable_args(node: A.Fluent) -> tuple[str, ...] | None:
     """The ``?x`` names of a fluent's arguments where every one is a variable, else None."""
-    hit = _ARGS_CACHE.get(id(node))
-    if hit is not None and hit[0] is node:
-        return hit[1]
-    names = tuple(a.name for a in node.args) if all(isinstance(a, A.VarRef) for a in node.args) else None
-    _ARGS_CACHE[id(node)] = (node, names)
-    return names
+    return tuple(a.name for a in node.args) if all(isinstance(a, A.VarRef) for a in node.args) else None
 
 
 def _free_variables(node) -> tuple[str, ...]:

@@ -690,6 +690,9 @@ def kernel_for(model: Model, engine_name: str | None = "env", tables: Tables | N
         if hit is not None and hit[0] is model:
             return hit[1]
     try:
+        if engine_name == "vm":  # the evaluator's first load (or compile) is numba's: before the pause
+            from .vm import evaluator
+            evaluator()
         if engine_name == "numba":  # (numba's own compiler makes cycles to collect)
             kernel = Kernel(model, engine_name, tables, warm_only)
         else:
