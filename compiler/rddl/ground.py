@@ -314,7 +314,6 @@ class Lowerer:
         self._inlining: set[tuple] = set()
         self._aggregates: dict[tuple, tuple] = {}
         self._fluents: dict[tuple, tuple] = {}
-        self._fluent_args: dict[int, tuple] = {}  # id(fluent node) -> (node, its variables' names or None)
 
     @contextmanager
     def grounding(self, context: str, location: Location | None):
@@ -472,12 +471,17 @@ class Lowerer:
     def _aggregate(self, node: A.Aggregate, env):
         # the same quantifier grounds the same way wherever its free variables agree
         # (exists_{?x, ?y} [GOAL(?x, ?y) ^ robot-at(?x, ?y)] in every cell's cpf)
+        return self._memoised(self._aggregates, node, env, self._aggregate_uncached)
+
+    def _memoised(self, cache: dict, node: A.Node, env, lower):
+        """``lower(node, env)``, once per values of the node's free variables (a lowering reads nothing else
+        of env; an error is raised each time, never kept)."""
         key = (id(node), tuple(env.get(v) for v in _free_variables(node)))
-        hit = self._aggregates.get(key)
+        hit = cache.get(key)
         if hit is not None and hit[0] is node:
             return hit[1]
-        out = self._aggregate_uncached(node, env)
-        self._aggregates[key] = (node, out)
+        out = lower(node, env)
+        cache[key] = (node, out)
         return out
 
     def _aggregate_uncached(self, node: A.Aggregate, env):
@@ -603,24 +607,9 @@ class Lowerer:
     # --- fluents ---------------------------------------------------------------------------
 
     def _fluent(self, node: A.Fluent, env):
-        # a fluent whose arguments are all variables grounds the same wherever their values agree (NORTH(?y, ?y2)
-        # in every cell's cpf of Navigation: 10x fewer lowerings than bindings)
-        got = self._fluent_args.get(id(node))
-        if got is None or got[0] is not node:
-            got = self._fluent_args[id(node)] = (node, _variable_args(node))
-        names = got[1]
-        if names is not None:
-            try:
-                key = (id(node), *[env[n] for n in names])
-            except KeyError:  # (an unbound variable: the error below names it)
-                return self._fluent_uncached(node, env)
-            hit = self._fluents.get(key)
-            if hit is not None and hit[0] is node:
-                return hit[1]
-            out = self._fluent_uncached(node, env)
-            self._fluents[key] = (node, out)
-            return out
-        return self._fluent_uncached(node, env)
+        # a fluent grounds the same wherever its variables agree (NORTH(?y, ?y2) in every cell's cpf of
+        # Navigation: 10x fewer lowerings than bindings)
+        return self._memoised(self._fluents, node, env, self._fluent_uncached)
 
     def _fluent_uncached(self, node: A.Fluent, env):
         u = self.u
@@ -713,11 +702,6 @@ class Lowerer:
 
 
 _FREE_CACHE: dict[int, tuple[A.Node, tuple[str, ...]]] = {}
-
-
-def _variable_args(node: A.Fluent) -> tuple[str, ...] | None:
-    """The ``?x`` names of a fluent's arguments where every one is a variable, else None."""
-    return tuple(a.name for a in node.args) if all(isinstance(a, A.VarRef) for a in node.args) else None
 
 
 def _free_variables(node) -> tuple[str, ...]:

@@ -32,7 +32,7 @@ from .codegen import Unsupported, generate, reads_branch
 from .load import available, load
 from . import tables as T
 from .tables import translate
-from .vm import VmModule
+from .vm import VmModule, evaluator
 
 _UNSET = object()  # (a lazily made attribute not made yet; None is a value)
 
@@ -691,7 +691,6 @@ def kernel_for(model: Model, engine_name: str | None = "env", tables: Tables | N
             return hit[1]
     try:
         if engine_name == "vm":  # the evaluator's first load (or compile) is numba's: before the pause
-            from .vm import evaluator
             evaluator()
         if engine_name == "numba":  # (numba's own compiler makes cycles to collect)
             kernel = Kernel(model, engine_name, tables, warm_only)
